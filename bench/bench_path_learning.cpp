@@ -1,0 +1,63 @@
+// Path learning cost: a warm refit after 0.5 s of new detections (the mission's replanning
+// cadence), and a prediction. Window sizes 300, 600, 1200 observations (20, 40, 80 s at 15 Hz).
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <numbers>
+#include <random>
+
+#include "flytrap/estimation/path_learning.hpp"
+
+namespace {
+using flytrap::Stamp;
+using flytrap::est::Lemniscate;
+using flytrap::est::PathLearner;
+
+struct Feed {
+  Lemniscate c;
+  double t = 0.3, tau = 0.0;
+  std::mt19937 rng{5};
+  std::normal_distribution<double> n01{0.0, 1.0};
+  Feed() {
+    c.center = Eigen::Vector3d(50, 20, 12);
+    c.a = c.b = 35;
+  }
+  Eigen::Vector3d next() {  // 8 m/s at 15 Hz with 0.2 m noise
+    Eigen::Vector3d d;
+    const Eigen::Vector3d p = c.point(t, &d);
+    t += 8.0 / 15.0 / d.norm();
+    tau += 1.0 / 15.0;
+    return p + 0.2 * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+  }
+};
+
+void BM_PathLearnerWarmFit(benchmark::State& state) {
+  flytrap::est::PathLearnerSettings st;
+  st.capacity = static_cast<int>(state.range(0));
+  auto learner = std::make_unique<PathLearner>(st);
+  Feed feed;
+  for (int i = 0; i < 2 * st.capacity; ++i) learner->add(Stamp(feed.tau), feed.next());
+  learner->fit();
+  for (auto _ : state) {
+    state.PauseTiming();
+    for (int i = 0; i < 8; ++i) learner->add(Stamp(feed.tau), feed.next());  // ~0.5 s of detections
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(learner->fit());
+  }
+  state.counters["accepted"] = learner->last_fit().accepted;
+}
+BENCHMARK(BM_PathLearnerWarmFit)->Arg(300)->Arg(600)->Arg(1200)->Unit(benchmark::kMicrosecond);
+
+void BM_PathLearnerPredict(benchmark::State& state) {
+  auto learner = std::make_unique<PathLearner>();
+  Feed feed;
+  for (int i = 0; i < 900; ++i) learner->add(Stamp(feed.tau), feed.next());
+  learner->fit();
+  double h = 0;
+  for (auto _ : state) {
+    h = h > 4 ? 0 : h + 0.01;
+    benchmark::DoNotOptimize(learner->predict_ball(feed.tau + h, 1.45));
+  }
+}
+BENCHMARK(BM_PathLearnerPredict);
+}  // namespace

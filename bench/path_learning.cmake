@@ -1,0 +1,1 @@
+flytrap_add_bench(bench_path_learning SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/bench_path_learning.cpp)

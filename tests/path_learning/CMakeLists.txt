@@ -1,0 +1,2 @@
+flytrap_add_test(test_path_learning SOURCES test_path_learning.cpp LABELS unit)
+target_compile_definitions(test_path_learning PRIVATE EIGEN_RUNTIME_NO_MALLOC)

@@ -1,0 +1,235 @@
+// Path learning: the fit recovers a known lemniscate (plane, size, phase, speed) from noisy,
+// outlier-laden samples; the predictor's error at 0.5, 1, 2 and 4 s horizons is measured on
+// simulated tracks; non-lemniscate tracks are rejected by the quality rule.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <memory>
+#include <numbers>
+#include <random>
+
+#include "flytrap/core/rotation.hpp"
+#include "flytrap/estimation/path_learning.hpp"
+#include "support/alloc_guard.hpp"
+
+using flytrap::Stamp;
+using flytrap::est::Lemniscate;
+using flytrap::est::PathLearner;
+using flytrap::est::PathLearnerSettings;
+
+namespace {
+
+Lemniscate truth_curve(double tilt_deg, double yaw_deg, double a, double b) {
+  Lemniscate c;
+  const Eigen::Matrix3d R = flytrap::rotation_from_euler(tilt_deg * std::numbers::pi / 180, 0.0,
+                                                         yaw_deg * std::numbers::pi / 180);
+  c.center = Eigen::Vector3d(50, 20, 12);
+  c.e1 = R.col(0);
+  c.e2 = R.col(1);
+  c.theta = 0.0;
+  c.a = a;
+  c.b = b;
+  return c;
+}
+
+// A target flying the curve at constant speed along the arc (independent integration of
+// dt/dtau = v / |dP/dt| with 10 substeps per sample), sampled at `rate` with Gaussian noise and
+// a fraction of gross outliers.
+struct Track {
+  std::vector<double> tau;
+  std::vector<Eigen::Vector3d> truth, measured;
+  std::vector<Eigen::Vector3d> truth_velocity;
+};
+
+Track simulate(const Lemniscate& c, double speed, double duration, double rate, double noise,
+               double outlier_fraction, unsigned seed, double t0 = 0.3, double jitter = 0.0) {
+  Track tr;
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n01(0.0, 1.0);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  double t = t0;
+  const double dtau = 1.0 / rate;
+  const int sub = 10;
+  for (double tau = 0.0; tau < duration; tau += dtau) {
+    Eigen::Vector3d dP;
+    const Eigen::Vector3d p = c.point(t, &dP);
+    const double v = speed * (1.0 + jitter * std::sin(0.7 * tau));
+    tr.tau.push_back(tau);
+    tr.truth.push_back(p);
+    tr.truth_velocity.push_back(v * dP.normalized());
+    Eigen::Vector3d m = p + noise * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+    if (u01(rng) < outlier_fraction) m += 3.0 * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
+    tr.measured.push_back(m);
+    for (int k = 0; k < sub; ++k) {  // RK2 on dt/dtau
+      Eigen::Vector3d d1, d2;
+      (void)c.point(t, &d1);
+      const double k1 = v / d1.norm();
+      (void)c.point(t + 0.5 * k1 * dtau / sub, &d2);
+      t += v / d2.norm() * dtau / sub;
+    }
+  }
+  return tr;
+}
+
+double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized()))));
+}
+
+}  // namespace
+
+TEST(Lemniscate, DerivativesMatchFiniteDifferences) {
+  const Lemniscate c = truth_curve(12, 40, 30, 24);
+  for (double t : {0.0, 0.4, 1.5707963, 2.9, 4.71238, 6.0}) {
+    Eigen::Vector3d d1, d2;
+    (void)c.point(t, &d1, &d2);
+    const double h = 1e-5;
+    const Eigen::Vector3d fd1 = (c.point(t + h) - c.point(t - h)) / (2 * h);
+    Eigen::Vector3d a1, a2;
+    (void)c.point(t + h, &a1);
+    (void)c.point(t - h, &a2);
+    const Eigen::Vector3d fd2 = (a1 - a2) / (2 * h);
+    EXPECT_LT((d1 - fd1).norm(), 1e-6 * c.a) << t;
+    EXPECT_LT((d2 - fd2).norm(), 1e-5 * c.a) << t;
+  }
+}
+
+TEST(PathLearner, RecoversKnownLemniscateFromNoisySamples) {
+  const Lemniscate c = truth_curve(10, 30, 35, 35);
+  const Track tr = simulate(c, 8.0, 60.0, 15.0, 0.15, 0.03, 11);
+  auto learner = std::make_unique<PathLearner>();
+  for (size_t i = 0; i < tr.tau.size(); ++i) ASSERT_TRUE(learner->add(Stamp(tr.tau[i]), tr.measured[i]));
+  const auto& fit = learner->fit();
+  ASSERT_TRUE(fit.accepted) << fit.message.c_str();
+  EXPECT_EQ(fit.status, flytrap::Status::Converged);
+  // plane within 0.5 degrees, centre within 0.3 m, size within 1 %
+  EXPECT_LT(angle_between(fit.curve.normal(), c.normal()) * 180 / std::numbers::pi, 0.5);
+  EXPECT_LT((fit.curve.center - c.center).norm(), 0.3);
+  EXPECT_NEAR(fit.curve.a, c.a, 0.01 * c.a);
+  EXPECT_NEAR(fit.curve.b, c.b, 0.02 * c.b);
+  // the long axis, up to the curve's own symmetry (u and -u describe the same figure eight)
+  EXPECT_LT(angle_between(fit.curve.axis_u(), c.axis_u()) * 180 / std::numbers::pi, 1.0);
+  // speed (magnitude; the sign is the direction of travel in the fitted parametrization)
+  EXPECT_NEAR(std::abs(fit.speed), 8.0, 0.08);
+  // perimeter of Bernoulli's lemniscate = 5.24411 a
+  EXPECT_NEAR(fit.perimeter, 5.244115 * c.a, 0.01 * fit.perimeter);
+  // phase: the predicted position now is close to the truth
+  const auto now = learner->predict_target(tr.tau.back());
+  EXPECT_LT((now.p - tr.truth.back()).norm(), 0.3);
+  EXPECT_LT((now.v - tr.truth_velocity.back()).norm(), 0.3);
+  EXPECT_LT(fit.rms, 0.35);
+  EXPECT_GT(fit.coverage, 0.95);
+}
+
+TEST(PathLearner, AspectRatioAndPartialCoverage) {
+  // a flatter figure eight, observed for only 70 % of one loop: the fit still converges on the
+  // shape but the coverage rule must flag insufficient coverage when it is below the limit.
+  const Lemniscate c = truth_curve(-8, 110, 30, 22);
+  const Track tr = simulate(c, 6.0, 0.7 * 5.0 * 30 / 6.0, 15.0, 0.1, 0.0, 5);
+  PathLearnerSettings st;
+  st.accept_coverage = 0.9;
+  auto learner = std::make_unique<PathLearner>(st);
+  for (size_t i = 0; i < tr.tau.size(); ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
+  const auto& fit = learner->fit();
+  EXPECT_LT(fit.coverage, 0.9);
+  EXPECT_FALSE(fit.accepted);
+  EXPECT_EQ(fit.status, flytrap::Status::Rejected);
+  EXPECT_NE(fit.message.view().find("coverage"), std::string_view::npos);
+}
+
+TEST(PathLearner, PredictionErrorAtHorizons) {
+  // Simulated tracks: 3 seeds, random plane and size, speed 8 m/s with +-3 % jitter, detections
+  // at 15 Hz with 0.2 m noise and 3 % outliers; learn for 45 s, then predict 0.5 .. 4 s ahead at
+  // 40 instants of the next 20 s (refitting every 0.5 s). The errors are printed (the figures in
+  // docs/interception.md) and bounded.
+  const double horizons[4] = {0.5, 1.0, 2.0, 4.0};
+  double sum[4] = {}, worst[4] = {};
+  int n = 0;
+  for (unsigned seed : {1u, 2u, 3u}) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> tilt(-15, 15), yaw(0, 180), size(28, 40);
+    const Lemniscate c = truth_curve(tilt(rng), yaw(rng), size(rng), size(rng));
+    const Track tr = simulate(c, 8.0, 70.0, 15.0, 0.2, 0.03, 100 + seed, 0.3, 0.03);
+    auto learner = std::make_unique<PathLearner>();
+    size_t i = 0;
+    for (; tr.tau[i] < 45.0; ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
+    for (int q = 0; q < 40; ++q) {
+      const double now = 45.0 + 0.5 * q;
+      for (; tr.tau[i] <= now; ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
+      ASSERT_TRUE(learner->fit().accepted) << learner->last_fit().message.c_str();
+      for (int h = 0; h < 4; ++h) {
+        const size_t j = i - 1 + static_cast<size_t>(std::lround(horizons[h] * 15.0));
+        const double e = (learner->predict_target(tr.tau[j]).p - tr.truth[j]).norm();
+        sum[h] += e;
+        worst[h] = std::max(worst[h], e);
+      }
+      ++n;
+    }
+  }
+  const double bound[4] = {0.6, 0.8, 1.2, 2.0};  // metres; the gripper cage is ~0.5 m across
+  for (int h = 0; h < 4; ++h) {
+    std::printf("prediction horizon %.1f s: mean error %.3f m, max %.3f m\n", horizons[h], sum[h] / n, worst[h]);
+    EXPECT_LT(sum[h] / n, bound[h]) << horizons[h];
+  }
+}
+
+TEST(PathLearner, BallHangsAlongEffectiveGravity) {
+  flytrap::est::PathPrediction target;
+  target.p = Eigen::Vector3d(0, 0, 10);
+  target.a = Eigen::Vector3d(4.8, 0, 0);  // turning at 8 m/s on a ~13 m radius
+  const Eigen::Vector3d ball = PathLearner::ball_below(target, 1.45);
+  EXPECT_NEAR((ball - target.p).norm(), 1.45, 1e-12);
+  EXPECT_LT(ball.x(), -0.5);  // swings out, away from the centre of the turn
+  EXPECT_NEAR(std::atan2(-ball.x(), target.p.z() - ball.z()), std::atan2(4.8, 9.8066), 1e-12);
+  target.a.setZero();
+  EXPECT_NEAR(PathLearner::ball_below(target, 1.45).z(), 10 - 1.45, 1e-12);
+}
+
+TEST(PathLearner, RejectsNonLemniscateTrack) {
+  // a circle of radius 20 m: no figure eight fits it within the acceptance limits
+  auto learner = std::make_unique<PathLearner>();
+  std::mt19937 rng(9);
+  std::normal_distribution<double> n01(0, 0.1);
+  for (int i = 0; i < 900; ++i) {
+    const double tau = i / 15.0, ang = 8.0 * tau / 20.0;
+    learner->add(Stamp(tau), Eigen::Vector3d(50 + 20 * std::cos(ang) + n01(rng), 20 + 20 * std::sin(ang), 12));
+  }
+  const auto& fit = learner->fit();
+  EXPECT_FALSE(fit.accepted);
+  EXPECT_GT(fit.max_distance, 2.5);
+}
+
+TEST(PathLearner, BadInputAndNotReady) {
+  auto learner = std::make_unique<PathLearner>();
+  EXPECT_EQ(learner->fit().status, flytrap::Status::NotReady);
+  EXPECT_TRUE(learner->add(Stamp(1.0), Eigen::Vector3d(1, 2, 3)));
+  EXPECT_EQ(learner->add(Stamp(1.0), Eigen::Vector3d(1, 2, 3)).status, flytrap::Status::Rejected);
+  EXPECT_EQ(learner->add(Stamp(0.5), Eigen::Vector3d(1, 2, 3)).status, flytrap::Status::Rejected);
+  EXPECT_EQ(learner->add(Stamp(2.0), Eigen::Vector3d(NAN, 2, 3)).status, flytrap::Status::Rejected);
+  EXPECT_EQ(learner->add(Stamp(NAN), Eigen::Vector3d(1, 2, 3)).status, flytrap::Status::Rejected);
+  EXPECT_EQ(learner->rejected(), 4);
+  EXPECT_EQ(learner->size(), 1);
+  PathLearnerSettings bad;
+  bad.min_points = 1;
+  auto b = std::make_unique<PathLearner>(bad);
+  for (int i = 0; i < 20; ++i) b->add(Stamp(i), Eigen::Vector3d(i, 0, 0));
+  EXPECT_EQ(b->fit().status, flytrap::Status::InvalidInput);
+  // a prediction before any fit is finite (zeros), never NaN
+  EXPECT_TRUE(learner->predict_target(3.0).p.allFinite());
+}
+
+TEST(PathLearner, AddAndFitAllocateNothing) {
+  const Lemniscate c = truth_curve(5, 20, 30, 30);
+  const Track tr = simulate(c, 8.0, 40.0, 15.0, 0.1, 0.0, 3);
+  auto learner = std::make_unique<PathLearner>();
+  size_t i = 0;
+  for (; i < tr.tau.size() / 2; ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
+  flytrap::test::AllocationGuard guard;
+  Eigen::internal::set_is_malloc_allowed(false);
+  for (; i < tr.tau.size(); ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
+  const auto& fit = learner->fit();
+  const auto pr = learner->predict_target(tr.tau.back() + 1.0);
+  Eigen::internal::set_is_malloc_allowed(true);
+  EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_TRUE(fit.accepted) << fit.message.c_str();
+  EXPECT_TRUE(pr.p.allFinite());
+}
