@@ -1,0 +1,408 @@
+#pragma once
+// Guidance per mission state: where to go, how fast, with which controller profile. Guidance is
+// pure: it maps (own state, target and ball estimates, state time) to a moving goal
+//   g(tau) = p + v tau + a tau^2 / 2     (tau >= 0, seconds from now)
+// for the reference the vehicle should track, plus a speed cap. The runner turns the goal into a
+// smooth reference (mission/reference.hpp) or a planned trajectory, and the NMPC tracks it.
+//
+// The paper's rules:
+//  - FOLLOW_LONG_RANGE: on every long-range detection, a point 5 m towards it in x-y at high speed,
+//    altitude kept constant and low;
+//  - FOLLOW_SHORT_RANGE: towards the detection keeping 4 m from the target, below it; slow down
+//    under 6 m (a safety cap on the closing speed);
+//  - CATCH_BALL: align the ball with the gripper (mounted above the centre of mass); keep flying
+//    the plan when the ball leaves the field of view.
+// Catch geometry used here (the "chase" strategy): the gripper goal is the predicted ball plus an
+// offset behind (along the ball's horizontal velocity) and below, both shrinking to zero over the
+// catch time, so the vehicle matches the ball's velocity from behind/below and then rises and
+// closes gently: the relative velocity at capture is (d0, h0) / T_catch.
+//
+// Strategies are pluggable (`CatchStrategy`): issue 9's predictive intercept implements the same
+// interface and is selected by `InterceptStrategy`.
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <string_view>
+
+#include "flytrap/mission/fsm.hpp"
+#include "flytrap/mission/search_pattern.hpp"
+
+namespace flytrap::mission {
+
+/// A filtered estimate of a moving object (target UAV or ball), world frame.
+struct TrackEstimate {
+  bool valid = false;
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
+  Eigen::Vector3d acceleration = Eigen::Vector3d::Zero();
+  double position_sigma = 1e3;  ///< 1-sigma position uncertainty (largest axis) [m]
+  double age_s = 1e9;           ///< time since the last measurement update [s]
+  /// Constant-acceleration prediction tau seconds ahead (acceleration faded over `fade_s`).
+  [[nodiscard]] Eigen::Vector3d predict(double tau, double fade_s = 1.5) const {
+    const double ta = std::min(tau, fade_s);
+    return position + velocity * tau + 0.5 * acceleration * ta * (2.0 * tau - ta);
+  }
+  [[nodiscard]] Eigen::Vector3d predict_velocity(double tau, double fade_s = 1.5) const {
+    return velocity + acceleration * std::min(tau, fade_s);
+  }
+};
+
+/// The moving goal a state asks for.
+struct Goal {
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();      ///< of the vehicle's CoM
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();      ///< feed-forward
+  Eigen::Vector3d acceleration = Eigen::Vector3d::Zero();  ///< feed-forward
+  double yaw = 0.0;
+  double max_speed = 2.0;          ///< reference speed cap [m/s]
+  double max_accel = 4.0;          ///< reference acceleration cap [m/s^2]
+  double stiffness = 1.0;          ///< reference filter natural frequency [rad/s]
+  ControlProfile control = ControlProfile::Normal;
+  bool holds_plan = false;         ///< CATCH_BALL: the goal comes from a frozen plan
+};
+
+struct GuidanceSettings {
+  // vehicle
+  double gripper_height = 0.35;  ///< gripper cage centre above the CoM [m] (body z)
+  double v_max = 15.0;           ///< paper: 15 m/s
+  double a_max = 20.0;           ///< paper: 20 m/s^2 (the reference uses less, see below)
+  double f_maxv = 6.5;           ///< paper's maximum velocity factor
+  // follow long range
+  double long_range_step = 5.0;      ///< paper: 5 m towards each detection
+  double follow_altitude = 4.0;      ///< low constant altitude in FOLLOW_LONG_RANGE [m]
+  // follow short range
+  double standoff = 4.0;             ///< paper: 4 m from the target (horizontal, behind)
+  double below_ball = 1.2;           ///< gripper this far below the ball while following [m]
+  double slowdown_radius = 6.0;      ///< paper: safety slow-down under 6 m
+  double closing_speed_near = 2.5;   ///< closing-speed cap inside the slow-down radius [m/s]
+  double tether_length = 1.45;       ///< ball under the target [m]
+  double min_altitude = 1.5;         ///< never lower than this [m]
+  // catch (chase strategy)
+  double catch_duration = 3.0;       ///< T_catch: offset shrinks to zero over this time [s]
+  double catch_overshoot_s = 0.8;    ///< keep flying through (rising) this long after T_catch
+  double catch_rise = 0.25;          ///< gripper ends this far above the ball centre [m]
+  double catch_max_sigma = 0.6;      ///< catch only with a ball estimate this good [m]
+  double catch_max_target_accel = 3.0;  ///< ... and not in a hard turn [m/s^2]
+  double catch_start_max_error = 2.5;   ///< ... and when close to the follow pose [m]
+  // balloons
+  double balloon_standoff = 3.0;     ///< approach point this far from the balloon [m]
+  double balloon_pass_speed = 2.0;   ///< burst pass speed [m/s]
+  // limits of the smooth reference
+  double ref_accel_search = 2.0;
+  double ref_accel_fast = 8.0;
+  double ref_accel_catch = 10.0;
+};
+
+/// The inputs every guidance rule reads.
+struct GuidanceInput {
+  double time_s = 0.0;
+  double state_time_s = 0.0;  ///< time since the current state was entered
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
+  double yaw = 0.0;
+  TrackEstimate target;
+  TrackEstimate ball;
+};
+
+/// Paper's T_seg velocity: v = f_v / f_maxv * v_max.
+inline double state_speed(const GuidanceSettings& s, double velocity_factor) {
+  return std::clamp(velocity_factor / s.f_maxv, 0.0, 1.0) * s.v_max;
+}
+
+/// Horizontal unit vector of v, or `fallback` when v is (nearly) vertical / zero.
+inline Eigen::Vector3d horizontal_direction(const Eigen::Vector3d& v,
+                                            const Eigen::Vector3d& fallback) {
+  Eigen::Vector3d h(v.x(), v.y(), 0.0);
+  if (h.norm() > 0.5) return h.normalized();
+  Eigen::Vector3d f(fallback.x(), fallback.y(), 0.0);
+  if (f.norm() > 1e-6) return f.normalized();
+  return Eigen::Vector3d::UnitX();
+}
+
+/// The ball estimate if valid, else the target estimate moved down by the tether.
+inline TrackEstimate ball_or_target(const GuidanceInput& in, const GuidanceSettings& s) {
+  if (in.ball.valid) return in.ball;
+  TrackEstimate b = in.target;
+  b.position.z() -= s.tether_length;
+  return b;
+}
+
+/// Catch plan state handed between ticks: the chase strategy freezes the approach direction and
+/// the start offsets when the catch begins.
+struct CatchPlan {
+  bool active = false;
+  double start_time_s = 0.0;
+  Eigen::Vector3d direction = Eigen::Vector3d::UnitX();  ///< horizontal, along the ball motion
+  double start_back = 4.0;   ///< horizontal offset behind the ball at the start [m]
+  double start_below = 1.2;  ///< vertical offset below at the start [m]
+  TrackEstimate last_ball;   ///< ball estimate used when the ball leaves the field of view
+  double last_ball_time_s = 0.0;
+};
+
+enum class InterceptStrategy : std::uint8_t { Chase };
+constexpr std::string_view to_string(InterceptStrategy s) noexcept {
+  switch (s) {
+    case InterceptStrategy::Chase: return "chase";
+  }
+  return "unknown";
+}
+
+/// A catch strategy: begins a plan when CATCH_BALL is entered, gives the goal every tick, and
+/// says when the plan is over (so the runner raises CATCH_MISSED if no catch happened).
+class CatchStrategy {
+ public:
+  virtual ~CatchStrategy() = default;
+  virtual void begin(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const = 0;
+  virtual Goal goal(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const = 0;
+  [[nodiscard]] virtual bool finished(const GuidanceInput& in, const GuidanceSettings& s,
+                                      const CatchPlan& plan) const = 0;
+  /// Whether an attempt may start now (the FSM guard `catch_feasible`).
+  [[nodiscard]] virtual bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const = 0;
+};
+
+/// The follow pose: gripper `standoff` behind the ball along its motion and `below_ball` under it.
+inline Goal follow_short_goal(const GuidanceInput& in, const GuidanceSettings& s) {
+  Goal g;
+  const TrackEstimate ball = ball_or_target(in, s);
+  const Eigen::Vector3d dir = horizontal_direction(in.target.velocity, in.target.position - in.position);
+  Eigen::Vector3d grip = ball.position - s.standoff * dir - s.below_ball * Eigen::Vector3d::UnitZ();
+  g.position = grip - s.gripper_height * Eigen::Vector3d::UnitZ();
+  g.position.z() = std::max(g.position.z(), s.min_altitude);
+  g.velocity = in.target.velocity;
+  g.acceleration = in.target.acceleration;
+  const Eigen::Vector3d to_target = in.target.position - in.position;
+  g.yaw = std::atan2(to_target.y(), to_target.x());
+  // safety slow-down: near the target the closing speed is capped
+  const double dist = to_target.norm();
+  const double vt = in.target.velocity.norm();
+  g.max_speed = dist < s.slowdown_radius ? vt + s.closing_speed_near
+                                         : std::max(state_speed(s, 4.0), vt + 3.0);
+  g.max_accel = s.ref_accel_fast;
+  g.stiffness = 1.2;
+  g.control = ControlProfile::Aggressive;
+  return g;
+}
+
+/// The paper's chase, made precise: match velocity from behind/below, then close and rise.
+class ChaseStrategy final : public CatchStrategy {
+ public:
+  void begin(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
+    const TrackEstimate ball = ball_or_target(in, s);
+    plan.active = true;
+    plan.start_time_s = in.time_s;
+    plan.direction = horizontal_direction(ball.velocity, ball.position - in.position);
+    const Eigen::Vector3d grip = in.position + s.gripper_height * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d rel = ball.position - grip;
+    plan.start_back = std::clamp(rel.dot(plan.direction), 0.5, 8.0);
+    plan.start_below = std::clamp(rel.z(), 0.2, 3.0);
+    plan.last_ball = ball;
+    plan.last_ball_time_s = in.time_s;
+  }
+
+  Goal goal(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
+    // use the freshest ball estimate; when it is stale (ball above the camera), predict the last
+    TrackEstimate ball = in.ball.valid ? in.ball : plan.last_ball;
+    double tau = 0.0;
+    if (in.ball.valid && in.ball.age_s < 0.3) {
+      plan.last_ball = in.ball;
+      plan.last_ball_time_s = in.time_s;
+    } else {
+      ball = plan.last_ball;
+      tau = in.time_s - plan.last_ball_time_s;
+    }
+    const Eigen::Vector3d bp = ball.predict(tau);
+    const Eigen::Vector3d bv = ball.predict_velocity(tau);
+    const double T = s.catch_duration;
+    const double t = in.time_s - plan.start_time_s;
+    const double u = std::clamp(t / T, 0.0, 1.0);
+    // smooth shrink: w(u) = 1 - (10u^3 - 15u^4 + 6u^5), w' = -30 u^2 (1-u)^2 / T
+    const double w = 1.0 - u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
+    const double dw = (t < T) ? -30.0 * u * u * (1.0 - u) * (1.0 - u) / T : 0.0;
+    const double rise = s.catch_rise * std::clamp((t - 0.6 * T) / (0.4 * T + s.catch_overshoot_s), 0.0, 1.0);
+    const Eigen::Vector3d z = Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d offset = -plan.start_back * w * plan.direction - plan.start_below * w * z + rise * z;
+    const Eigen::Vector3d doffset = -(plan.start_back * plan.direction + plan.start_below * z) * dw;
+    Goal g;
+    g.position = bp + offset - s.gripper_height * z;
+    g.position.z() = std::max(g.position.z(), s.min_altitude);
+    g.velocity = bv + doffset;
+    g.acceleration = in.target.valid ? in.target.acceleration : Eigen::Vector3d::Zero();
+    g.yaw = std::atan2(plan.direction.y(), plan.direction.x());
+    g.max_speed = bv.norm() + 4.0;
+    g.max_accel = s.ref_accel_catch;
+    g.stiffness = 2.5;
+    g.control = ControlProfile::Aggressive;
+    g.holds_plan = !(in.ball.valid && in.ball.age_s < 0.3);
+    return g;
+  }
+
+  [[nodiscard]] bool finished(const GuidanceInput& in, const GuidanceSettings& s,
+                              const CatchPlan& plan) const override {
+    return in.time_s - plan.start_time_s > s.catch_duration + s.catch_overshoot_s;
+  }
+
+  [[nodiscard]] bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const override {
+    if (!in.ball.valid || !in.target.valid) return false;
+    if (in.ball.position_sigma > s.catch_max_sigma) return false;
+    if (in.target.acceleration.head<2>().norm() > s.catch_max_target_accel) return false;
+    const Goal f = follow_short_goal(in, s);
+    return (f.position - in.position).norm() < s.catch_start_max_error &&
+           (in.velocity - in.target.velocity).norm() < 2.0;
+  }
+};
+
+/// All per-state guidance rules, with the catch strategy plugged in.
+class Guidance {
+ public:
+  Guidance(const GuidanceSettings& s, const SearchPattern& search, const CatchStrategy& strategy)
+      : s_(s), search_(search), strategy_(&strategy) {}
+
+  [[nodiscard]] const GuidanceSettings& settings() const { return s_; }
+  [[nodiscard]] const SearchPattern& search() const { return search_; }
+  [[nodiscard]] const CatchStrategy& strategy() const { return *strategy_; }
+  void set_strategy(const CatchStrategy& st) { strategy_ = &st; }
+
+  /// Take-off: climb over the pad to the search altitude, then SEARCH starts from there.
+  [[nodiscard]] Goal take_off(const GuidanceInput& in, const Eigen::Vector3d& pad) const {
+    Goal g;
+    g.position = Eigen::Vector3d(pad.x(), pad.y(), search_.settings().altitude);
+    g.yaw = in.yaw;
+    g.max_speed = 2.0;
+    g.max_accel = s_.ref_accel_search;
+    g.stiffness = 1.0;
+    g.control = ControlProfile::Smooth;
+    return g;
+  }
+
+  /// SEARCH: the semi-ellipse, the camera towards the arena's centre line.
+  [[nodiscard]] Goal search(const GuidanceInput& in, double search_time_s) const {
+    Goal g;
+    search_.sample(search_time_s, g.position, g.velocity);
+    const Eigen::Vector3d look = Eigen::Vector3d(g.position.x(), g.position.y(), 0) -
+                                 Eigen::Vector3d(search_.centre().x(), search_.centre().y(), 0);
+    (void)in;
+    g.yaw = std::atan2(search_.inward_sign(), 0.0) + 0.0 * look.x();
+    g.max_speed = search_.settings().speed * 1.5;
+    g.max_accel = s_.ref_accel_search;
+    g.stiffness = 0.8;
+    g.control = ControlProfile::Smooth;
+    return g;
+  }
+
+  /// FOLLOW_LONG_RANGE: 5 m towards the latest detection in x-y, constant low altitude. `aim` is
+  /// the goal point latched at the latest detection (the runner keeps it between detections).
+  [[nodiscard]] Goal follow_long_range(const GuidanceInput& in, const Eigen::Vector3d& detection) const {
+    Goal g;
+    Eigen::Vector3d d = detection - in.position;
+    d.z() = 0.0;
+    const double n = d.norm();
+    Eigen::Vector3d step = Eigen::Vector3d::Zero();
+    if (n > 1e-6) step = (d / n) * std::min(s_.long_range_step, n);
+    g.position = in.position + step;
+    g.position.z() = s_.follow_altitude;
+    g.yaw = std::atan2(d.y(), d.x());
+    g.max_speed = state_speed(s_, 4.0);
+    g.max_accel = s_.ref_accel_fast;
+    g.stiffness = 1.0;
+    g.control = ControlProfile::Normal;
+    return g;
+  }
+
+  [[nodiscard]] Goal follow_short_range(const GuidanceInput& in) const {
+    return follow_short_goal(in, s_);
+  }
+
+  /// DELIVER: to the delivery zone at a moderate speed and altitude.
+  [[nodiscard]] Goal deliver(const GuidanceInput& in, const Eigen::Vector3d& zone) const {
+    Goal g;
+    g.position = Eigen::Vector3d(zone.x(), zone.y(), 4.0);
+    const Eigen::Vector3d d = g.position - in.position;
+    g.yaw = d.head<2>().norm() > 1.0 ? std::atan2(d.y(), d.x()) : in.yaw;
+    g.max_speed = 6.0;
+    g.max_accel = 3.0;
+    g.stiffness = 0.8;
+    g.control = ControlProfile::Normal;
+    return g;
+  }
+
+  /// LAND: descend over `spot`.
+  [[nodiscard]] Goal land(const GuidanceInput& in, const Eigen::Vector3d& spot) const {
+    Goal g;
+    const Eigen::Vector3d h(spot.x(), spot.y(), in.position.z());
+    const bool over = (h - in.position).head<2>().norm() < 1.0;
+    g.position = over ? Eigen::Vector3d(spot.x(), spot.y(), -0.2) : Eigen::Vector3d(spot.x(), spot.y(), std::max(in.position.z(), 3.0));
+    g.yaw = in.yaw;
+    g.max_speed = over ? 0.8 : 5.0;
+    g.max_accel = 2.0;
+    g.stiffness = 0.8;
+    g.control = ControlProfile::Smooth;
+    return g;
+  }
+
+  /// SEARCH_BALLOONS: a lawn-mower sweep at low altitude (legs along x, `lanes` across y).
+  [[nodiscard]] Goal search_balloons(const GuidanceInput& in, const Arena& arena, double t) const {
+    Goal g;
+    const int lanes = 4;
+    const double margin = 5.0;
+    const double len = (arena.max.x() - arena.min.x()) - 2 * margin;
+    const double speed = 3.0;
+    const double leg = len / speed;
+    const double period = lanes * 2 * leg;
+    const double tau = std::fmod(std::max(t, 0.0), period);
+    const int k = static_cast<int>(tau / leg);
+    const double f = (tau - k * leg) / leg;
+    const int lane = k < lanes ? k : 2 * lanes - 1 - k;
+    const double y = arena.min.y() + margin + (arena.max.y() - arena.min.y() - 2 * margin) * (lane + 0.5) / lanes;
+    const bool forward = (k % 2) == 0;
+    const double x = forward ? arena.min.x() + margin + f * len : arena.max.x() - margin - f * len;
+    g.position = Eigen::Vector3d(x, y, 5.0);
+    g.velocity = Eigen::Vector3d(forward ? speed : -speed, 0, 0);
+    g.yaw = forward ? 0.0 : 3.14159265358979;
+    (void)in;
+    g.max_speed = speed * 1.5;
+    g.max_accel = 2.0;
+    g.stiffness = 0.6;
+    g.control = ControlProfile::Smooth;
+    return g;
+  }
+
+  /// APPROACH_BALLOON: stand off `balloon_standoff` from it, at its height (needle plates level).
+  [[nodiscard]] Goal approach_balloon(const GuidanceInput& in, const Eigen::Vector3d& balloon) const {
+    Goal g;
+    Eigen::Vector3d d = balloon - in.position;
+    d.z() = 0;
+    const Eigen::Vector3d dir = d.norm() > 1e-6 ? Eigen::Vector3d(d / d.norm()) : Eigen::Vector3d::UnitX();
+    g.position = balloon - s_.balloon_standoff * dir;
+    g.position.z() = std::max(balloon.z(), s_.min_altitude);
+    g.yaw = std::atan2(dir.y(), dir.x());
+    g.max_speed = 4.0;
+    g.max_accel = 3.0;
+    g.stiffness = 1.0;
+    g.control = ControlProfile::Normal;
+    return g;
+  }
+
+  /// BURST_BALLOON: fly through the balloon centre at the pass speed, along the approach line.
+  [[nodiscard]] Goal burst_balloon(const GuidanceInput& in, const Eigen::Vector3d& balloon,
+                                   const Eigen::Vector3d& direction) const {
+    Goal g;
+    (void)in;
+    g.position = balloon + 1.0 * direction;  // aim through it
+    g.position.z() = std::max(balloon.z(), s_.min_altitude);
+    g.velocity = s_.balloon_pass_speed * direction;
+    g.yaw = std::atan2(direction.y(), direction.x());
+    g.max_speed = s_.balloon_pass_speed + 0.5;
+    g.max_accel = 3.0;
+    g.stiffness = 1.0;
+    g.control = ControlProfile::Normal;
+    return g;
+  }
+
+ private:
+  GuidanceSettings s_;
+  SearchPattern search_;
+  const CatchStrategy* strategy_;
+};
+
+}  // namespace flytrap::mission
