@@ -1,1 +1,1 @@
-flytrap_add_test(test_planning SOURCES test_terms.cpp LABELS unit oracle)
+flytrap_add_test(test_planning SOURCES test_terms.cpp test_chomp.cpp LABELS unit oracle)
