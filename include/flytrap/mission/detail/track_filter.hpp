@@ -1,14 +1,14 @@
 #pragma once
-// ADAPTER (mission-owned stand-in): a constant-acceleration Kalman filter per axis for the target
-// UAV and the ball, used until flytrap::est::TargetFilter is wired in. State per axis
-// [p, v, a], white-jerk process noise of spectral density q:
-//   F = [[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]],
-//   Q = q [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^3/6, dt^2/2, dt]].
-// Measurements: position with a per-axis variance (the diagonal of the world-frame covariance of
-// the ranged detection). Gating: a measurement whose normalized innovation squared (summed over
-// the axes) exceeds `gate` is rejected (false positives); after `max_rejections` consecutive
-// rejections the filter restarts at the next measurement (the object moved on).
+// ADAPTER (mission-owned stand-in): a constant-acceleration Kalman filter for the target UAV and
+// the ball, used until flytrap::est::TargetFilter is wired in. State x = [p; v; a] (9), white-jerk
+// process noise of spectral density q per axis:
+//   F = [[I, dt I, dt^2/2 I], [0, I, dt I], [0, 0, I]],
+//   Q = q [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^3/6, dt^2/2, dt]] (x) I.
+// Measurement: position z = H x + n, n ~ N(0, R) with a full 3x3 R (a ranged detection is
+// precise across the ray and poor along it). Gating: NIS = y^T S^-1 y > gate rejects (false
+// positives); after `max_rejections` consecutive rejections the filter restarts.
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -18,109 +18,116 @@
 namespace flytrap::mission::detail {
 
 struct TrackFilterSettings {
-  double jerk_density = 30.0;        ///< q [m^2/s^5]
+  double jerk_density = 30.0;  ///< q [m^2/s^5]
   double initial_velocity_sigma = 4.0;
   double initial_accel_sigma = 3.0;
-  double gate = 25.0;                ///< chi-square, 3 dof (~0.99998)
-  int max_rejections = 6;
-  double max_age = 1.0;              ///< estimate invalid after this long without an update [s]
-  double max_accel = 12.0;           ///< clamp of the acceleration state [m/s^2]
+  double gate = 16.0;          ///< chi-square, 3 dof (~0.999)
+  int max_rejections = 8;
+  double max_age = 1.0;        ///< estimate invalid after this long without an update [s]
+  double max_accel = 12.0;     ///< clamp of the acceleration state [m/s^2]
 };
 
 class TrackFilter {
  public:
+  using Vec9 = Eigen::Matrix<double, 9, 1>;
+  using Mat9 = Eigen::Matrix<double, 9, 9>;
+
   explicit TrackFilter(const TrackFilterSettings& s = {}) : s_(s) {}
 
-  void reset() { initialised_ = false; rejections_ = 0; }
+  void reset() {
+    initialised_ = false;
+    rejections_ = 0;
+  }
   [[nodiscard]] bool initialised() const { return initialised_; }
 
-  /// Propagate to time t (no-op before the first measurement or for t <= current time).
+  /// Propagate to time t (no-op before the first measurement or for t <= filter time).
   void predict(double t) {
     if (!initialised_ || !(t > t_)) return;
     const double dt = t - t_;
-    Eigen::Matrix3d F;
-    F << 1, dt, 0.5 * dt * dt, 0, 1, dt, 0, 0, 1;
+    Mat9 F = Mat9::Identity();
+    const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+    F.block<3, 3>(0, 3) = dt * I;
+    F.block<3, 3>(0, 6) = 0.5 * dt * dt * I;
+    F.block<3, 3>(3, 6) = dt * I;
     const double d2 = dt * dt, d3 = d2 * dt, d4 = d3 * dt, d5 = d4 * dt;
-    Eigen::Matrix3d Q;
-    Q << d5 / 20, d4 / 8, d3 / 6, d4 / 8, d3 / 3, d2 / 2, d3 / 6, d2 / 2, dt;
-    Q *= s_.jerk_density;
-    for (int i = 0; i < 3; ++i) {
-      x_[i] = F * x_[i];
-      P_[i] = F * P_[i] * F.transpose() + Q;
-    }
+    Eigen::Matrix3d q;
+    q << d5 / 20, d4 / 8, d3 / 6, d4 / 8, d3 / 3, d2 / 2, d3 / 6, d2 / 2, dt;
+    Mat9 Q;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) Q.block<3, 3>(3 * i, 3 * j) = s_.jerk_density * q(i, j) * I;
+    x_ = F * x_;
+    P_ = F * P_ * F.transpose() + Q;
     t_ = t;
   }
 
-  /// Position measurement taken at time t (older than the filter: propagated as if current; the
-  /// latency is compensated by predicting the filter forward at query time).
-  bool update(double t, const Eigen::Vector3d& z, const Eigen::Vector3d& variance) {
-    if (!z.allFinite() || !variance.allFinite() || (variance.array() <= 0).any()) return false;
+  /// Position measurement taken at time t with covariance R. Returns false when rejected.
+  bool update(double t, const Eigen::Vector3d& z, const Eigen::Matrix3d& R) {
+    if (!z.allFinite() || !R.allFinite()) return false;
     if (!initialised_) {
-      start(t, z, variance);
+      start(t, z, R);
       return true;
     }
     if (t > t_) predict(t);
-    double nis = 0;
-    for (int i = 0; i < 3; ++i) {
-      const double S = P_[i](0, 0) + variance[i];
-      const double y = z[i] - x_[i][0];
-      nis += y * y / S;
-    }
+    const Eigen::Vector3d y = z - x_.head<3>();
+    const Eigen::Matrix3d S = P_.topLeftCorner<3, 3>() + R;
+    const Eigen::LLT<Eigen::Matrix3d> llt(S);
+    if (llt.info() != Eigen::Success) return false;
+    const double nis = y.dot(llt.solve(y));
     if (nis > s_.gate) {
-      if (++rejections_ >= s_.max_rejections) start(t, z, variance);
+      if (++rejections_ >= s_.max_rejections) start(t, z, R);
       return false;
     }
     rejections_ = 0;
-    for (int i = 0; i < 3; ++i) {
-      const double S = P_[i](0, 0) + variance[i];
-      const Eigen::Vector3d K = P_[i].col(0) / S;
-      x_[i] += K * (z[i] - x_[i][0]);
-      P_[i] -= K * P_[i].row(0);
-      x_[i][2] = std::clamp(x_[i][2], -s_.max_accel, s_.max_accel);
-    }
+    const Eigen::Matrix<double, 9, 3> PHt = P_.leftCols<3>();
+    const Eigen::Matrix<double, 9, 3> K = llt.solve(PHt.transpose()).transpose();
+    x_ += K * y;
+    P_ -= K * PHt.transpose();
+    P_ = 0.5 * (P_ + P_.transpose());
+    for (int i = 6; i < 9; ++i) x_[i] = std::clamp(x_[i], -s_.max_accel, s_.max_accel);
     last_update_ = t;
+    ++updates_;
     return true;
   }
 
-  /// Estimate at time t (predicted forward from the filter time, without changing the filter).
+  /// Estimate at time t (predicted forward from the filter time; the filter is unchanged).
   [[nodiscard]] TrackEstimate estimate(double t) const {
     TrackEstimate e;
     if (!initialised_) return e;
     const double tau = std::max(0.0, t - t_);
-    double sig = 0;
-    for (int i = 0; i < 3; ++i) {
-      const Eigen::Vector3d& x = x_[i];
-      e.position[i] = x[0] + x[1] * tau + 0.5 * x[2] * tau * tau;
-      e.velocity[i] = x[1] + x[2] * tau;
-      e.acceleration[i] = x[2];
-      sig = std::max(sig, P_[i](0, 0) + 2 * tau * P_[i](0, 1) + tau * tau * P_[i](1, 1));
-    }
-    e.position_sigma = std::sqrt(std::max(sig, 0.0));
+    e.position = x_.segment<3>(0) + x_.segment<3>(3) * tau + 0.5 * x_.segment<3>(6) * tau * tau;
+    e.velocity = x_.segment<3>(3) + x_.segment<3>(6) * tau;
+    e.acceleration = x_.segment<3>(6);
+    const Eigen::Matrix3d Pp = P_.block<3, 3>(0, 0) + tau * (P_.block<3, 3>(0, 3) + P_.block<3, 3>(3, 0)) +
+                               tau * tau * P_.block<3, 3>(3, 3);
+    e.position_sigma = std::sqrt(std::max(Pp.diagonal().maxCoeff(), 0.0));
     e.age_s = t - last_update_;
-    e.valid = e.age_s < s_.max_age;
+    e.valid = e.age_s < s_.max_age && updates_ >= 3;
     return e;
   }
   [[nodiscard]] double last_update() const { return last_update_; }
+  [[nodiscard]] long updates() const { return updates_; }
 
  private:
-  void start(double t, const Eigen::Vector3d& z, const Eigen::Vector3d& var) {
-    for (int i = 0; i < 3; ++i) {
-      x_[i] = Eigen::Vector3d(z[i], 0, 0);
-      P_[i] = Eigen::Vector3d(var[i], s_.initial_velocity_sigma * s_.initial_velocity_sigma,
-                              s_.initial_accel_sigma * s_.initial_accel_sigma)
-                  .asDiagonal();
-    }
+  void start(double t, const Eigen::Vector3d& z, const Eigen::Matrix3d& R) {
+    x_.setZero();
+    x_.head<3>() = z;
+    P_.setZero();
+    P_.topLeftCorner<3, 3>() = R;
+    P_.block<3, 3>(3, 3) = Eigen::Matrix3d::Identity() * s_.initial_velocity_sigma * s_.initial_velocity_sigma;
+    P_.block<3, 3>(6, 6) = Eigen::Matrix3d::Identity() * s_.initial_accel_sigma * s_.initial_accel_sigma;
     t_ = last_update_ = t;
     initialised_ = true;
     rejections_ = 0;
+    updates_ = 1;
   }
 
   TrackFilterSettings s_;
-  Eigen::Vector3d x_[3];
-  Eigen::Matrix3d P_[3];
+  Vec9 x_ = Vec9::Zero();
+  Mat9 P_ = Mat9::Identity();
   double t_ = 0.0, last_update_ = -1e9;
   bool initialised_ = false;
   int rejections_ = 0;
+  long updates_ = 0;
 };
 
 }  // namespace flytrap::mission::detail

@@ -1,0 +1,735 @@
+#pragma once
+// MissionRunner: one trial of the closed-loop Challenge 1 mission, every module bound to the
+// simulated world (flytrap::sim::World):
+//
+//   world (400 Hz physics, stepped 4 ticks per control tick)
+//     -> IMU / RTK / VIO / sonar -> est::StateEstimator (own state)
+//     -> detection frames -> ranging -> target and ball filters -> k-of-n counters -> FSM events
+//     -> FSM (table) -> state profile (detectors, gimbal, f_v, controller profile)
+//     -> guidance (per state; catch strategy pluggable) -> smooth reference (horizon table)
+//     -> controller at 100 Hz -> attitude command + gimbal command + detector switches -> world
+//
+//   flytrap::mission::MissionRunner runner;
+//   if (auto r = runner.setup(scenario, settings); !r) ...;
+//   runner.run([](const MissionRunner& m) { /* progress, called at settings.progress_rate */ });
+//   const TrialResult& res = runner.result();
+//
+// Modules not yet available are replaced by the marked adapters in mission/detail/
+// (detection ranging, target filter, position controller, gimbal pointing); see docs/mission.md.
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "flytrap/core/rotation.hpp"
+#include "flytrap/core/status.hpp"
+#include "flytrap/core/time.hpp"
+#include "flytrap/estimation/state_estimator.hpp"
+#include "flytrap/mission/detail/detection_ranging.hpp"
+#include "flytrap/mission/detail/position_controller.hpp"
+#include "flytrap/mission/detail/track_filter.hpp"
+#include "flytrap/mission/events.hpp"
+#include "flytrap/mission/fsm.hpp"
+#include "flytrap/mission/guidance.hpp"
+#include "flytrap/mission/reference.hpp"
+#include "flytrap/mission/search_pattern.hpp"
+#include "flytrap/sim/world.hpp"
+
+namespace flytrap::mission {
+
+struct MissionSettings {
+  Task task = Task::Ball;
+  double control_rate = 100.0;        ///< NMPC / controller rate [Hz]
+  double replan_rate = 20.0;          ///< guidance + reference horizon rate [Hz]
+  double horizon = 2.0;               ///< reference horizon [s]
+  double ball_time_limit = -1.0;      ///< ball task time [s] (<0: whole trial, minus landing reserve)
+  double landing_reserve = 40.0;      ///< time kept for delivering and landing [s]
+  double takeoff_altitude_tolerance = 0.5;
+  GuidanceSettings guidance;
+  SearchSettings search;
+  EventSettings events;
+  detail::RangingSettings ranging;
+  detail::TrackFilterSettings target_filter;
+  detail::TrackFilterSettings ball_filter{.jerk_density = 60.0};
+  InterceptStrategy strategy = InterceptStrategy::Chase;
+  bool use_true_state = false;        ///< bypass the estimator (debugging)
+  double max_wall_s = 300.0;          ///< a trial using more wall time than this is ended
+  double log_rate = 20.0;             ///< log samples per second (0: no log)
+  double progress_rate = 1.0;         ///< progress callbacks per simulated second
+
+  [[nodiscard]] Result validate() const {
+    if (!(control_rate >= 20 && control_rate <= 400))
+      return Result::error(Status::InvalidInput, "mission.control_rate: %g outside [20, 400] Hz", control_rate);
+    if (!(replan_rate > 0 && replan_rate <= control_rate))
+      return Result::error(Status::InvalidInput, "mission.replan_rate: %g must be in (0, control_rate]", replan_rate);
+    if (!(horizon > 0.1 && horizon <= 6.0))
+      return Result::error(Status::InvalidInput, "mission.horizon: %g outside (0.1, 6] s", horizon);
+    if (!(guidance.standoff > 0.5 && guidance.catch_duration > 0.5))
+      return Result::error(Status::InvalidInput, "mission.guidance: standoff and catch_duration must be > 0.5");
+    if (!(max_wall_s > 0)) return Result::error(Status::InvalidInput, "mission.max_wall_s must be > 0");
+    return Result::success();
+  }
+};
+
+/// One logged instant (for CSV and plots).
+struct LogSample {
+  double t = 0;
+  State state = State::START_STATE;
+  Eigen::Vector3d interceptor = Eigen::Vector3d::Zero();
+  Eigen::Vector3d interceptor_velocity = Eigen::Vector3d::Zero();
+  Eigen::Vector3d estimate = Eigen::Vector3d::Zero();
+  Eigen::Vector3d reference = Eigen::Vector3d::Zero();
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();
+  Eigen::Vector3d ball = Eigen::Vector3d::Zero();
+  Eigen::Vector3d ball_estimate = Eigen::Vector3d::Zero();
+  bool ball_estimate_valid = false;
+  double ball_distance = 0;    ///< ball centre to cage centre [m] (truth)
+  double target_clearance = 0; ///< hull to target body [m] (truth)
+  double speed = 0;
+  double solve_time_us = 0;
+};
+
+/// One catch attempt.
+struct AttemptRecord {
+  double start_s = 0;
+  double end_s = 0;
+  bool caught = false;
+  double min_ball_distance = 1e9;  ///< closest ball-cage distance during the attempt [m]
+  double relative_speed = 0;       ///< ball vs interceptor at the closest approach [m/s]
+};
+
+struct TrialResult {
+  std::uint64_t seed = 0;
+  bool caught = false;
+  bool delivered = false;
+  bool finished = false;            ///< the mission reached DONE (else: time up or ended)
+  std::string end_reason;           ///< "done", "time", or why the trial was ended
+  double sim_time_s = 0;
+  double wall_time_s = 0;
+  double realtime_factor = 0;
+  double first_detection_s = -1;    ///< first LONG/SHORT_RANGE_UAV_DETECTED event
+  double catch_time_s = -1;         ///< SUCCESSFUL_CATCH
+  double time_to_catch_s = -1;      ///< catch - first detection
+  int attempts = 0;
+  int misses = 0;
+  std::vector<AttemptRecord> attempt_log;
+  double min_target_clearance = 1e9;  ///< min hull - target body gap [m] (< 0: collision)
+  int collisions = 0;
+  int tether_contacts = 0;
+  int geofence_violations = 0;
+  int hard_landings = 0;
+  int capture_rejections = 0;
+  double peak_speed = 0;
+  double min_ball_distance = 1e9;
+  int balloons_total = 0;
+  int balloons_popped = 0;
+  long controller_calls = 0;
+  double solve_time_mean_us = 0;
+  double solve_time_max_us = 0;
+  double solve_time_p99_us = 0;
+  long controller_failures = 0;
+  long frames = 0;
+  long detections_used = 0;
+  int transitions = 0;
+};
+
+/// Gimbal pointing (ADAPTER until perception::GimbalController is wired in): elevation/yaw that
+/// put a world point on the optical axis, clamped by the sim's gimbal limits.
+inline sim::GimbalCommand point_gimbal_at(const Eigen::Vector3d& cam, const Eigen::Vector3d& target) {
+  const Eigen::Vector3d d = target - cam;
+  sim::GimbalCommand g;
+  g.yaw = std::atan2(d.y(), d.x());
+  g.elevation = std::atan2(d.z(), d.head<2>().norm());
+  return g;
+}
+
+class MissionRunner {
+ public:
+  MissionRunner() = default;
+
+  Result setup(const sim::Scenario& sc, const MissionSettings& ms) {
+    if (Result r = ms.validate(); !r) return r;
+    if (Result r = world_.reset(sc); !r) return r;
+    sc_ = sc;
+    ms_ = ms;
+    const double ctrl_dt_ticks = sc.physics_rate / ms.control_rate;
+    ticks_per_control_ = std::max(1L, std::lround(ctrl_dt_ticks));
+    dt_ = ticks_per_control_ / sc.physics_rate;
+    replan_every_ = std::max(1L, std::lround(ms.control_rate / ms.replan_rate));
+    arena_.min = Eigen::Vector3d::Zero();
+    arena_.max = sc.arena.size;
+    search_ = SearchPattern(arena_, ms.search);
+    if (Result r = search_.validate(); !r) return r;
+    ms_.guidance.gripper_height = sc.gripper.cage_center_body.z();
+    ms_.guidance.tether_length = sc.ball.tether_length + sc.ball.attach_offset;
+    guidance_ = std::make_unique<Guidance>(ms_.guidance, search_, chase_);
+    fsm_ = StateMachine();
+    ctx_ = FsmContext{};
+    ctx_.task = ms.task;
+    ctx_.balloons_left = static_cast<int>(world_.balloons().size());
+    const double limit = ms.ball_time_limit > 0 ? ms.ball_time_limit : sc.duration - ms.landing_reserve;
+    ctx_.ball_deadline_s = ms.task == Task::Both ? std::min(limit, 0.6 * sc.duration) : limit;
+    events_ = EventGenerator(ms.events);
+    target_ = detail::TrackFilter(ms.target_filter);
+    ball_ = detail::TrackFilter(ms.ball_filter);
+    detail::PositionControllerSettings pc;
+    pc.mass = sc.interceptor.mass;
+    pc.gravity = sc.gravity;
+    pc.max_tilt = sc.interceptor.max_tilt_deg * M_PI / 180.0;
+    pc.max_thrust = sc.interceptor.thrust_to_weight * sc.interceptor.mass * sc.gravity;
+    pc.drag_linear = sc.interceptor.drag_linear;
+    pc.drag_quadratic = sc.interceptor.drag_quadratic;
+    controller_ = detail::PositionController(pc);
+    // the calibrated box-size noise of the short-range detector: log-size sigma per side s,
+    // geometric mean of two sides -> s / sqrt(2)
+    ms_.ranging.rel_range_sigma = std::max(0.05, world_.short_range_detector().box_sigma() / std::sqrt(2.0));
+    ms_.ranging.pixel_sigma = std::max(2.0, sc.long_range.pixel_noise);
+    ms_.ranging.assumed_altitude = sc.target.center_altitude;
+    // own-state estimator with the sensor suite's rates, noise and delays
+    est::StateEstimatorSettings es;
+    es.rtk.sigma = Eigen::Vector3d::Constant(std::max(1e-3, sc.sensors.rtk_noise));
+    es.rtk.delay = sc.sensors.rtk_delay;
+    es.vio.sigma = Eigen::Vector3d::Constant(std::max(1e-3, sc.sensors.vio_noise));
+    es.vio.delay = sc.sensors.vio_delay;
+    es.vio.frame = est::VelocityFrame::World;
+    es.sonar.sigma = std::max(1e-3, sc.sensors.sonar_noise);
+    es.sonar.delay = sc.sensors.sonar_delay;
+    es.sonar.min_range = sc.sensors.sonar_min_range;
+    es.sonar.max_range = sc.sensors.sonar_max_range;
+    es.gravity = sc.gravity;
+    es.imu.accel_noise_density = std::max(1e-4, sc.sensors.accel_noise / std::sqrt(sc.sensors.imu_rate));
+    es.imu.gyro_noise_density = std::max(1e-5, sc.sensors.gyro_noise / std::sqrt(sc.sensors.imu_rate));
+    es.imu.accel_bias_walk = std::max(1e-5, sc.sensors.accel_bias_walk);
+    es.imu.gyro_bias_walk = std::max(1e-6, sc.sensors.gyro_bias_walk);
+    estimator_ = std::make_unique<est::StateEstimator>(es);
+    const auto& x0 = world_.interceptor();
+    est::InitialUncertainty iu;
+    iu.accel_bias = std::max(0.01, sc.sensors.accel_bias_initial * 2);
+    iu.gyro_bias = std::max(0.001, sc.sensors.gyro_bias_initial * 2);
+    if (Result r = estimator_->initialize(Stamp(0.0), x0.position, x0.velocity,
+                                          Eigen::Quaterniond(x0.rotation), iu);
+        !r)
+      return r;
+    own_p_ = x0.position;
+    own_v_.setZero();
+    own_R_ = x0.rotation;
+    own_yaw_ = x0.yaw;
+    cmd_ = sim::Command{};
+    cmd_.gimbal.yaw = x0.yaw;
+    reference_.reset(0.0, own_p_, own_v_, own_yaw_);
+    result_ = TrialResult{};
+    result_.seed = sc.seed;
+    result_.balloons_total = static_cast<int>(world_.balloons().size());
+    log_.clear();
+    if (ms.log_rate > 0) log_.reserve(static_cast<std::size_t>(sc.duration * ms.log_rate) + 16);
+    solve_times_.clear();
+    solve_times_.reserve(static_cast<std::size_t>(sc.duration * ms.control_rate) + 16);
+    log_every_ = ms.log_rate > 0 ? std::max(1L, std::lround(ms.control_rate / ms.log_rate)) : 0;
+    tick_ = 0;
+    state_entry_s_ = 0;
+    search_clock_ = 0;
+    plan_ = CatchPlan{};
+    balloon_idx_ = -1;
+    finished_ = false;
+    ready_ = true;
+    fsm_.dispatch(Event::START_MISSION, ctx_);
+    on_state_entry();
+    wall_.restart();
+    return Result::success();
+  }
+
+  /// One control tick. Returns false once the trial is over.
+  bool step() {
+    if (!ready_ || finished_) return false;
+    if (Result r = world_.step(dt_, cmd_); !r) return end(std::string("world: ") + r.message.c_str());
+    const double t = world_.time();
+    ctx_.time_s = t;
+    const sim::StepOutput& out = world_.outputs();
+    update_own_state(out);
+    if (!own_p_.allFinite() || !own_v_.allFinite()) return end("own-state estimate is not finite");
+    process_frames(out);
+    const sim::Events& ev = out.events;
+    if (ev.successful_catch) dispatch(Event::SUCCESSFUL_CATCH);
+    for (int idx : ev.balloons_popped) {
+      (void)idx;
+      if (!dispatch(Event::BALLOON_POPPED)) {  // popped outside the burst states: still counts
+        ++ctx_.balloons_popped;
+        if (ctx_.balloons_left > 0) --ctx_.balloons_left;
+      }
+    }
+    if (ev.hard_landing) ++result_.hard_landings;
+    housekeeping_events(t);
+    if (fsm_.done()) return end("done");
+    if (t >= sc_.duration - 1e-9) return end("time");
+    if (wall_.elapsed_s() > ms_.max_wall_s) return end("wall-clock budget exceeded (no progress)");
+    if (world_.interceptor().on_ground && t > 30.0 && fsm_.state() != State::LAND)
+      return end("vehicle on the ground outside LAND (crashed or stuck)");
+    if ((tick_ % replan_every_) == 0) replan(t);
+    control(t);
+    record(t);
+    ++tick_;
+    return true;
+  }
+
+  /// Runs the trial to the end, calling progress(*this) at settings.progress_rate.
+  template <class Progress>
+  const TrialResult& run(Progress&& progress) {
+    const long every = ms_.progress_rate > 0 ? std::max(1L, std::lround(ms_.control_rate / ms_.progress_rate)) : 0;
+    while (step())
+      if (every > 0 && tick_ % every == 0) progress(*this);
+    return result_;
+  }
+  const TrialResult& run() {
+    while (step()) {
+    }
+    return result_;
+  }
+
+  [[nodiscard]] const TrialResult& result() const { return result_; }
+  [[nodiscard]] const std::vector<LogSample>& log() const { return log_; }
+  [[nodiscard]] const sim::World& world() const { return world_; }
+  [[nodiscard]] State state() const { return fsm_.state(); }
+  [[nodiscard]] const FsmContext& context() const { return ctx_; }
+  [[nodiscard]] double time() const { return world_.time(); }
+  [[nodiscard]] double ball_distance() const {
+    return (world_.ball().position - world_.gripper_center()).norm();
+  }
+  [[nodiscard]] const MissionSettings& settings() const { return ms_; }
+  [[nodiscard]] bool finished() const { return finished_; }
+
+ private:
+  // ---- own state ---------------------------------------------------------------------------
+  void update_own_state(const sim::StepOutput& out) {
+    const auto& x = world_.interceptor();
+    if (ms_.use_true_state) {
+      own_p_ = x.position;
+      own_v_ = x.velocity;
+      own_R_ = x.rotation;
+      own_yaw_ = x.yaw;
+      return;
+    }
+    // interleave the sensors by arrival time
+    std::size_t ir = 0, iv = 0, is = 0;
+    auto flush = [&](double upto) {
+      while (ir < out.rtk.size() && out.rtk[ir].arrival <= upto + 1e-9) {
+        estimator_->update_rtk({Stamp(out.rtk[ir].arrival), out.rtk[ir].position});
+        ++ir;
+      }
+      while (iv < out.vio.size() && out.vio[iv].arrival <= upto + 1e-9) {
+        estimator_->update_vio({Stamp(out.vio[iv].arrival), out.vio[iv].velocity});
+        ++iv;
+      }
+      while (is < out.sonar.size() && out.sonar[is].arrival <= upto + 1e-9) {
+        if (out.sonar[is].valid) {
+          // sonar measures along body -z: convert to altitude with the estimated tilt
+          const double c = std::max(0.5, own_R_(2, 2));
+          estimator_->update_sonar({Stamp(out.sonar[is].arrival), out.sonar[is].range * c});
+        }
+        ++is;
+      }
+    };
+    for (const auto& imu : out.imu) {
+      flush(imu.arrival - 1e-6);
+      estimator_->predict({Stamp(imu.arrival), imu.accel, imu.gyro});
+    }
+    flush(out.t_end + 1.0);
+    const est::Odometry o = estimator_->odometry();
+    own_p_ = o.position;
+    own_v_ = o.velocity;
+    own_R_ = o.orientation.toRotationMatrix();
+    own_yaw_ = std::atan2(own_R_(1, 0), own_R_(0, 0));
+    // on the pad the ground holds the vehicle: the estimator keeps it by the sensors
+  }
+
+  // ---- perception --------------------------------------------------------------------------
+  void process_frames(const sim::StepOutput& out) {
+    const double t = world_.time();
+    const auto& K = world_.camera();
+    const Eigen::Vector3d cam_now = own_p_ + own_R_ * sc_.camera.offset_body;
+    for (const sim::DetectionFrame& f : out.frames) {
+      ++result_.frames;
+      // camera position at capture from the current estimate, moved back by the latency
+      const Eigen::Vector3d cam = cam_now - own_v_ * (t - f.stamp);
+      FrameResult fr;
+      fr.detector = f.kind == sim::DetectorKind::LongRange ? FrameResult::Detector::LongRange
+                                                            : FrameResult::Detector::ShortRange;
+      target_.predict(f.stamp);
+      ball_.predict(f.stamp);
+      const TrackEstimate te = target_.estimate(f.stamp);
+      const TrackEstimate be = ball_.estimate(f.stamp);
+      // association: per class, the detection closest to the track (Mahalanobis-like), else the
+      // most confident one
+      const sim::Detection* best_uav = nullptr;
+      const sim::Detection* best_ball = nullptr;
+      const sim::Detection* best_balloon = nullptr;
+      detail::RangedDetection ru, rb, rl;
+      double cost_uav = 1e18, cost_ball = 1e18, cost_balloon = 1e18;
+      for (const sim::Detection& d : f.detections) {
+        detail::RangedDetection r;
+        bool ok = false;
+        if (f.kind == sim::DetectorKind::LongRange) {
+          ok = detail::range_point(d, f.camera_rotation, cam, K, ms_.ranging, r);
+        } else if (d.object_class == sim::ObjectClass::Uav) {
+          ok = detail::range_box(d, f.camera_rotation, cam, K, sc_.target.body_radius,
+                                 0.5 * sc_.target.body_height, ms_.ranging, r);
+        } else if (d.object_class == sim::ObjectClass::Ball) {
+          const double rr = 0.5 * sc_.ball.diameter;
+          ok = detail::range_box(d, f.camera_rotation, cam, K, rr, rr, ms_.ranging, r);
+        } else {
+          const double rr = 0.5 * sc_.balloons.diameter;
+          ok = detail::range_box(d, f.camera_rotation, cam, K, rr, rr, ms_.ranging, r);
+        }
+        if (!ok) continue;
+        auto cost_to = [&](const TrackEstimate& e) {
+          if (!e.valid) return 1.0 - d.confidence;  // no track: the most confident
+          const Eigen::Matrix3d S = r.covariance + std::pow(std::max(e.position_sigma, 0.2), 2) * Eigen::Matrix3d::Identity();
+          const Eigen::Vector3d y = r.position - e.position;
+          return y.dot(S.ldlt().solve(y));
+        };
+        if (d.object_class == sim::ObjectClass::Uav) {
+          const double c = cost_to(te);
+          if (c < cost_uav) { cost_uav = c; best_uav = &d; ru = r; }
+        } else if (d.object_class == sim::ObjectClass::Ball) {
+          const double c = cost_to(be);
+          if (c < cost_ball) { cost_ball = c; best_ball = &d; rb = r; }
+        } else if (d.object_class == sim::ObjectClass::Balloon) {
+          const double c = balloon_ok_ ? (r.position - balloon_est_).norm() : 1.0 - d.confidence;
+          if (c < cost_balloon) { cost_balloon = c; best_balloon = &d; rl = r; }
+        }
+      }
+      if (best_uav != nullptr) {
+        fr.uav = true;
+        last_uav_detection_ = ru.position;
+        has_uav_detection_ = true;
+        // point detections feed the filter only when it has nothing better
+        if (ru.ranged || !te.valid || te.position_sigma > 2.0) {
+          if (target_.update(f.stamp, ru.position, ru.covariance)) ++result_.detections_used;
+        }
+      }
+      if (best_ball != nullptr) {
+        fr.ball = true;
+        if (ball_.update(f.stamp, rb.position, rb.covariance)) ++result_.detections_used;
+      }
+      if (best_balloon != nullptr && rl.ranged) {
+        fr.balloon = true;
+        balloon_est_ = balloon_ok_ ? Eigen::Vector3d(0.7 * balloon_est_ + 0.3 * rl.position) : rl.position;
+        balloon_ok_ = true;
+        balloon_seen_s_ = t;
+      }
+      const EventBatch b = events_.push(fr);
+      for (int i = 0; i < b.count; ++i) {
+        const Event e = b.events[static_cast<std::size_t>(i)];
+        if ((e == Event::LONG_RANGE_UAV_DETECTED || e == Event::SHORT_RANGE_UAV_DETECTED) &&
+            result_.first_detection_s < 0)
+          result_.first_detection_s = t;
+        if (e == Event::DETECTION_LOST && fsm_.state() == State::CATCH_BALL) continue;  // keep the plan
+        dispatch(e);
+      }
+    }
+  }
+
+  // ---- FSM -----------------------------------------------------------------------------------
+  bool dispatch(Event e) {
+    const State before = fsm_.state();
+    const bool fired = fsm_.dispatch(e, ctx_);
+    if (fired && fsm_.state() != before) {
+      if (before == State::CATCH_BALL) close_attempt(e == Event::SUCCESSFUL_CATCH);
+      on_state_entry();
+    } else if (fired && e == Event::SUCCESSFUL_CATCH) {
+      close_attempt(true);
+    }
+    return fired;
+  }
+
+  void on_state_entry() {
+    state_entry_s_ = world_.time();
+    const State s = fsm_.state();
+    if (s == State::CATCH_BALL) {
+      GuidanceInput in = guidance_input(world_.time());
+      guidance_->strategy().begin(in, guidance_->settings(), plan_);
+      AttemptRecord a;
+      a.start_s = world_.time();
+      result_.attempt_log.push_back(a);
+    }
+    if (s == State::SEARCH) search_origin_ = search_clock_;
+    if (s == State::SEARCH_BALLOONS) balloon_ok_ = false;
+    if (s == State::APPROACH_BALLOON || s == State::BURST_BALLOON) {
+      Eigen::Vector3d d = balloon_est_ - own_p_;
+      d.z() = 0;
+      burst_dir_ = d.norm() > 1e-6 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::UnitX();
+    }
+  }
+
+  void close_attempt(bool caught) {
+    if (result_.attempt_log.empty()) return;
+    AttemptRecord& a = result_.attempt_log.back();
+    if (a.end_s > 0) return;
+    a.end_s = world_.time();
+    a.caught = caught;
+  }
+
+  void housekeeping_events(double t) {
+    const State s = fsm_.state();
+    const double in_state = t - state_entry_s_;
+    if (s == State::TAKE_OFF && std::abs(own_p_.z() - ms_.search.altitude) < ms_.takeoff_altitude_tolerance &&
+        in_state > 1.0)
+      dispatch(Event::TAKE_OFF_DONE);
+    if (!ctx_.ball_task_done && t >= ctx_.ball_deadline_s &&
+        (s == State::TAKE_OFF || s == State::SEARCH || s == State::FOLLOW_LONG_RANGE ||
+         s == State::FOLLOW_SHORT_RANGE || s == State::CATCH_BALL))
+      dispatch(Event::TRIAL_TIME_UP);
+    if ((s == State::SEARCH_BALLOONS || s == State::APPROACH_BALLOON || s == State::BURST_BALLOON) &&
+        t >= sc_.duration - ms_.landing_reserve)
+      dispatch(Event::TRIAL_TIME_UP);
+    if (s == State::DELIVER) {
+      if (world_.ball_in_delivery_zone() || !world_.ball_caught()) {
+        result_.delivered = world_.ball_in_delivery_zone();
+        dispatch(Event::DELIVERED);
+      } else if (t > sc_.duration - 10.0) {
+        dispatch(Event::TRIAL_TIME_UP);
+      }
+    }
+    if (s == State::LAND && world_.interceptor().on_ground && in_state > 1.0) dispatch(Event::LANDED);
+    if (s == State::FOLLOW_SHORT_RANGE) {
+      // level-triggered: BALL_DETECTED while the ball lock holds and the guard allows a catch
+      const GuidanceInput in = guidance_input(t);
+      ctx_.catch_feasible = in_state > 1.0 && guidance_->strategy().feasible(in, guidance_->settings());
+      if (events_.ball_locked() && ctx_.catch_feasible) dispatch(Event::BALL_DETECTED);
+    }
+    if (s == State::CATCH_BALL) {
+      auto& a = result_.attempt_log.back();
+      const double d = ball_distance();
+      if (d < a.min_ball_distance) {
+        a.min_ball_distance = d;
+        a.relative_speed = (world_.ball().velocity - world_.interceptor().velocity).norm();
+      }
+      const GuidanceInput in = guidance_input(t);
+      if (guidance_->strategy().finished(in, guidance_->settings(), plan_)) dispatch(Event::CATCH_MISSED);
+    }
+    if (s == State::SEARCH_BALLOONS && ctx_.balloons_left <= 0) dispatch(Event::ALL_BALLOONS_DONE);
+    if (s == State::APPROACH_BALLOON) {
+      const Goal g = guidance_->approach_balloon(guidance_input(t), balloon_est_);
+      if ((g.position - own_p_).norm() < 0.6 && own_v_.norm() < 1.0) dispatch(Event::APPROACH_DONE);
+      else if (in_state > 40.0) dispatch(Event::BALLOON_LOST);
+    }
+    if (s == State::BURST_BALLOON && in_state > 2.0 * ms_.guidance.balloon_standoff / ms_.guidance.balloon_pass_speed + 2.0)
+      dispatch(Event::CATCH_MISSED);
+  }
+
+  // ---- guidance and control -----------------------------------------------------------------
+  GuidanceInput guidance_input(double t) const {
+    GuidanceInput in;
+    in.time_s = t;
+    in.state_time_s = t - state_entry_s_;
+    in.position = own_p_;
+    in.velocity = own_v_;
+    in.yaw = own_yaw_;
+    in.target = target_.estimate(t);
+    in.ball = ball_.estimate(t);
+    return in;
+  }
+
+  void replan(double t) {
+    const GuidanceInput in = guidance_input(t);
+    const State s = fsm_.state();
+    const Eigen::Vector3d pad(sc_.arena.takeoff_pad_center.x(), sc_.arena.takeoff_pad_center.y(), 0.0);
+    const Eigen::Vector3d zone(sc_.arena.delivery_zone_center.x(), sc_.arena.delivery_zone_center.y(), 0.0);
+    Goal g;
+    switch (s) {
+      case State::START_STATE:
+      case State::DONE:
+        g.position = own_p_;
+        g.max_speed = 0.1;
+        g.control = ControlProfile::Smooth;
+        break;
+      case State::TAKE_OFF: g = guidance_->take_off(in, pad); break;
+      case State::SEARCH: g = guidance_->search(in, search_clock_); break;
+      case State::FOLLOW_LONG_RANGE:
+        g = guidance_->follow_long_range(in, has_uav_detection_ ? last_uav_detection_ : search_.centre());
+        break;
+      case State::FOLLOW_SHORT_RANGE: g = guidance_->follow_short_range(in); break;
+      case State::CATCH_BALL: g = guidance_->strategy().goal(in, guidance_->settings(), plan_); break;
+      case State::DELIVER: g = guidance_->deliver(in, zone); break;
+      case State::SEARCH_BALLOONS: g = guidance_->search_balloons(in, arena_, t - state_entry_s_); break;
+      case State::APPROACH_BALLOON: g = guidance_->approach_balloon(in, balloon_est_); break;
+      case State::BURST_BALLOON: g = guidance_->burst_balloon(in, balloon_est_, burst_dir_); break;
+      case State::LAND: g = guidance_->land(in, world_.ball_caught() ? zone : pad); break;
+    }
+    // keep the goal inside the geofence (margin for the hull)
+    const double m = 1.5;
+    g.position.x() = std::clamp(g.position.x(), m, sc_.arena.size.x() - m);
+    g.position.y() = std::clamp(g.position.y(), m, sc_.arena.size.y() - m);
+    g.position.z() = std::min(g.position.z(), sc_.arena.size.z() - m);
+    goal_ = g;
+    if (s == State::SEARCH) search_clock_ += replan_every_ * dt_;
+  }
+
+  void control(double t) {
+    const StateProfile prof = fsm_.profile();
+    reference_.update(t, dt_, goal_, ms_.horizon, 0.05);
+    const ReferenceSampleM r = reference_.sample(t);
+    Stopwatch sw;
+    const detail::AttitudeSetpoint u =
+        controller_.update(dt_, own_p_, own_v_, own_yaw_, r.p, r.v, r.a, r.yaw, goal_.control);
+    const double us = sw.elapsed_us();
+    solve_times_.push_back(static_cast<float>(us));
+    ++result_.controller_calls;
+    cmd_.attitude.roll = u.roll;
+    cmd_.attitude.pitch = u.pitch;
+    cmd_.attitude.yaw_rate = u.yaw_rate;
+    cmd_.attitude.thrust = u.thrust;
+    if (fsm_.state() == State::START_STATE || fsm_.state() == State::DONE ||
+        (fsm_.state() == State::LAND && world_.interceptor().on_ground && t - state_entry_s_ > 0.5)) {
+      cmd_.attitude = sim::AttitudeCommand{};
+    }
+    if (world_.ball_caught()) controller_.set_mass(sc_.interceptor.mass + sc_.ball.mass);
+    cmd_.long_range_detector = prof.long_range_detector;
+    cmd_.short_range_detector = prof.short_range_detector;
+    // gimbal (adapter): point at what the state needs
+    const Eigen::Vector3d cam = own_p_ + own_R_ * sc_.camera.offset_body;
+    const TrackEstimate te = target_.estimate(t), be = ball_.estimate(t);
+    switch (prof.gimbal) {
+      case GimbalMode::SearchUp: {
+        const Eigen::Vector3d c = arena_.centre();
+        cmd_.gimbal.yaw = std::atan2(c.y() - own_p_.y(), c.x() - own_p_.x());
+        cmd_.gimbal.elevation = search_.camera_pitch_up_rad();
+        break;
+      }
+      case GimbalMode::TrackTarget:
+        if (te.valid) cmd_.gimbal = point_gimbal_at(cam, 0.5 * (te.position + ball_or_target(guidance_input(t), ms_.guidance).position));
+        else if (has_uav_detection_) cmd_.gimbal = point_gimbal_at(cam, last_uav_detection_);
+        break;
+      case GimbalMode::TrackBall:
+        if (be.valid) cmd_.gimbal = point_gimbal_at(cam, be.position);
+        else if (te.valid) cmd_.gimbal = point_gimbal_at(cam, te.position);
+        break;
+      case GimbalMode::LookDown:
+        cmd_.gimbal.yaw = own_yaw_;
+        cmd_.gimbal.elevation = -0.35;
+        if (balloon_ok_ && fsm_.state() != State::SEARCH_BALLOONS) cmd_.gimbal = point_gimbal_at(cam, balloon_est_);
+        break;
+      case GimbalMode::Stowed:
+        cmd_.gimbal.yaw = own_yaw_;
+        cmd_.gimbal.elevation = 0.0;
+        break;
+    }
+    cmd_.gimbal.roll = 0.0;
+    last_ref_ = r.p;
+    last_solve_us_ = us;
+    if (balloon_ok_ && t - balloon_seen_s_ > 3.0 && fsm_.state() == State::APPROACH_BALLOON) {
+      balloon_ok_ = false;
+      dispatch(Event::BALLOON_LOST);
+    }
+  }
+
+  void record(double t) {
+    const auto& x = world_.interceptor();
+    const sim::WorldStats& st = world_.stats();
+    result_.min_target_clearance = st.min_target_clearance;
+    result_.peak_speed = st.peak_speed;
+    if (log_every_ > 0 && tick_ % log_every_ == 0) {
+      LogSample s;
+      s.t = t;
+      s.state = fsm_.state();
+      s.interceptor = x.position;
+      s.interceptor_velocity = x.velocity;
+      s.estimate = own_p_;
+      s.reference = last_ref_;
+      s.target = world_.target().position;
+      s.ball = world_.ball().position;
+      const TrackEstimate be = ball_.estimate(t);
+      s.ball_estimate = be.position;
+      s.ball_estimate_valid = be.valid;
+      s.ball_distance = ball_distance();
+      s.target_clearance = sim::cylinder_clearance(x.position, sc_.interceptor.hull_radius, sc_.interceptor.hull_height,
+                                                   world_.target().position, sc_.target.body_radius,
+                                                   sc_.target.body_height);
+      s.speed = x.velocity.norm();
+      s.solve_time_us = last_solve_us_;
+      log_.push_back(s);
+    }
+  }
+
+  bool end(const std::string& reason) {
+    finished_ = true;
+    if (fsm_.state() == State::CATCH_BALL) close_attempt(world_.ball_caught());
+    const sim::WorldStats& st = world_.stats();
+    result_.end_reason = reason;
+    result_.finished = reason == "done";
+    result_.sim_time_s = world_.time();
+    result_.wall_time_s = wall_.elapsed_s();
+    result_.realtime_factor = result_.wall_time_s > 0 ? result_.sim_time_s / result_.wall_time_s : 0.0;
+    result_.caught = world_.ball_caught();
+    result_.catch_time_s = st.catch_time;
+    if (result_.caught && result_.first_detection_s >= 0 && st.catch_time >= 0)
+      result_.time_to_catch_s = st.catch_time - result_.first_detection_s;
+    result_.attempts = ctx_.attempts;
+    result_.misses = ctx_.misses;
+    result_.collisions = st.target_collisions;
+    result_.tether_contacts = st.tether_contacts;
+    result_.geofence_violations = st.geofence_violations;
+    result_.capture_rejections = st.capture_rejections;
+    result_.min_target_clearance = st.min_target_clearance;
+    result_.min_ball_distance = st.min_ball_distance;
+    result_.peak_speed = st.peak_speed;
+    result_.balloons_popped = st.balloons_popped;
+    result_.transitions = fsm_.transitions();
+    if (!solve_times_.empty()) {
+      double sum = 0, mx = 0;
+      for (float v : solve_times_) {
+        sum += v;
+        mx = std::max(mx, static_cast<double>(v));
+      }
+      result_.solve_time_mean_us = sum / solve_times_.size();
+      result_.solve_time_max_us = mx;
+      std::vector<float> tmp = solve_times_;
+      const std::size_t k = static_cast<std::size_t>(0.99 * (tmp.size() - 1));
+      std::nth_element(tmp.begin(), tmp.begin() + static_cast<std::ptrdiff_t>(k), tmp.end());
+      result_.solve_time_p99_us = tmp[k];
+    }
+    return false;
+  }
+
+  sim::Scenario sc_;
+  MissionSettings ms_;
+  sim::World world_;
+  Arena arena_;
+  SearchPattern search_;
+  ChaseStrategy chase_;
+  std::unique_ptr<Guidance> guidance_;
+  StateMachine fsm_;
+  FsmContext ctx_;
+  EventGenerator events_;
+  detail::TrackFilter target_, ball_;
+  detail::PositionController controller_;
+  std::unique_ptr<est::StateEstimator> estimator_;
+  ReferenceGenerator reference_;
+  CatchPlan plan_;
+  Goal goal_;
+  sim::Command cmd_;
+  Eigen::Vector3d own_p_ = Eigen::Vector3d::Zero(), own_v_ = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d own_R_ = Eigen::Matrix3d::Identity();
+  double own_yaw_ = 0;
+  Eigen::Vector3d last_uav_detection_ = Eigen::Vector3d::Zero();
+  bool has_uav_detection_ = false;
+  Eigen::Vector3d balloon_est_ = Eigen::Vector3d::Zero(), burst_dir_ = Eigen::Vector3d::UnitX();
+  bool balloon_ok_ = false;
+  double balloon_seen_s_ = -1e9;
+  int balloon_idx_ = -1;
+  Eigen::Vector3d last_ref_ = Eigen::Vector3d::Zero();
+  double last_solve_us_ = 0;
+  double dt_ = 0.01;
+  long ticks_per_control_ = 4, replan_every_ = 5, log_every_ = 5, tick_ = 0;
+  double state_entry_s_ = 0, search_clock_ = 0, search_origin_ = 0;
+  TrialResult result_;
+  std::vector<LogSample> log_;
+  std::vector<float> solve_times_;
+  Stopwatch wall_;
+  bool ready_ = false, finished_ = false;
+};
+
+}  // namespace flytrap::mission

@@ -1,0 +1,415 @@
+#pragma once
+// Predictive interception on the fitted figure eight (issue 9): instead of chasing the target,
+// pick a point AHEAD of it on the predicted ball path, where the interceptor can be in time with
+// margin, and arrive there from below with the ball's velocity.
+//
+// Inputs: a PathLearner whose fit is accepted (the target's figure eight, phase and speed), the
+// interceptor's state (p0, v0, a0) at time `now`.
+//
+// 1. Candidates. Intercept times tau in [now + t_min, now + t_max] every `dt_candidate`. At each:
+//    ball B(tau) (quasi-static pendulum under the predicted target), its velocity V_b (central
+//    difference of the prediction), the curvature kappa of the target path (prediction is best,
+//    and the ball swings least, on the straight crossings of the figure eight).
+// 2. Capture state. The gripper sits `gripper_offset` above the interceptor's centre of mass,
+//    so the CoM must be at G = B - gripper_offset e3 at tau, moving with V_b + rise_speed e3
+//    (the ball enters the cage from below at `rise_speed` relative speed), with the ball's
+//    acceleration. A pre-capture waypoint `approach_below` under the ball path, `pre_time`
+//    seconds earlier, makes the last part of the approach a rise from below along the ball path.
+// 3. Approach path. From p0 to the pre-capture point, CHOMP (the paper's planner) around the
+//    target UAV's predicted cylinder (moving obstacle, velocity from the prediction), then a
+//    minimum-snap polynomial through a few points of that path, the pre-capture point and the
+//    capture state, with fixed segment times (arc-length proportional) so that it arrives
+//    exactly at tau with the capture velocity and acceleration.
+// 4. Selection. The earliest candidate on a straight-enough section (kappa <= max_curvature)
+//    whose trajectory stays inside `limit_margin` of v_max, a_max (exact peaks) and clears the
+//    target's predicted body by `min_clearance` is taken; if none is straight enough, the
+//    feasible candidate of least curvature. None feasible: Status::Infeasible.
+//
+// Re-planning, abort and retry (InterceptGuidance below): re-plan at a fixed rate keeping the
+// committed intercept time while it stays feasible (the goal moves with the improving
+// prediction); switch to a new intercept time when the committed one becomes infeasible; abort
+// (and retry with the next crossing) when the fit is rejected, or when inside `commit_time` of
+// the intercept the predicted miss exceeds `abort_miss`.
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <span>
+#include <vector>
+
+#include "flytrap/core/status.hpp"
+#include "flytrap/core/validate.hpp"
+#include "flytrap/estimation/path_learning.hpp"
+#include "flytrap/planning/paper_planner.hpp"
+#include "flytrap/trajectory/feasibility.hpp"
+#include "flytrap/trajectory/min_derivative.hpp"
+
+namespace flytrap::mission {
+
+struct InterceptSettings {
+  // candidate intercept times
+  double t_min = 2.0;          ///< earliest intercept, seconds from now
+  double t_max = 14.0;         ///< latest intercept, seconds from now
+  double dt_candidate = 0.2;   ///< candidate spacing (s)
+  double max_curvature = 0.035;  ///< straight enough (1/m); the lobes of a 35 m eight reach ~0.09
+  // capture geometry
+  double tether = 1.45;          ///< ball tether length (m)
+  double gripper_offset = 0.35;  ///< gripper centre above the interceptor's CoM (m)
+  double rise_speed = 0.4;       ///< ball enters the cage from below at this relative speed (m/s)
+  double approach_below = 1.2;   ///< pre-capture point this far under the capture point (m)
+  double pre_time = 1.0;         ///< ... reached this long before the intercept (s)
+  // limits (the trajectory must stay inside limit_margin of them)
+  double v_max = 14.0;           ///< m/s
+  double a_max = 6.0;            ///< m/s^2 horizontal+vertical (tilt ~35 deg with margin)
+  double limit_margin = 0.85;
+  double min_clearance = 0.6;    ///< from the target's predicted body (m), before the capture rise
+  double target_radius = 0.45;   ///< target body radius (m)
+  double target_half_height = 0.25;
+  // arena (the plan must stay inside)
+  Eigen::Vector3d arena_lower = Eigen::Vector3d(0, 0, 1.0);
+  Eigen::Vector3d arena_upper = Eigen::Vector3d(100, 40, 19.0);
+  bool use_chomp = true;         ///< plan the approach with CHOMP around the predicted target
+  int approach_points = 4;       ///< interior points taken from the CHOMP path
+  double gravity = 9.8066;
+
+  [[nodiscard]] Result validate() const {
+    return first_error({check_positive(t_min, "t_min"), check_positive(t_max - t_min, "t_max - t_min"),
+                        check_positive(dt_candidate, "dt_candidate"), check_positive(max_curvature, "max_curvature"),
+                        check_positive(tether, "tether"), check_non_negative(gripper_offset, "gripper_offset"),
+                        check_non_negative(rise_speed, "rise_speed"), check_positive(approach_below, "approach_below"),
+                        check_positive(pre_time, "pre_time"), check_positive(t_min - pre_time, "t_min - pre_time"),
+                        check_positive(v_max, "v_max"), check_positive(a_max, "a_max"),
+                        check_in_range(limit_margin, 0.1, 1.0, "limit_margin"),
+                        check_non_negative(min_clearance, "min_clearance"), check_bounds(arena_lower, arena_upper, "arena"),
+                        check_in_range(approach_points, 0, 8, "approach_points")});
+  }
+};
+
+/// One intercept plan: where and when, and the trajectory that gets there.
+struct InterceptPlan {
+  Status status = Status::NotReady;
+  Message message;
+  double t_intercept = 0.0;                       ///< absolute time of the capture
+  Eigen::Vector3d ball = Eigen::Vector3d::Zero();  ///< predicted ball at t_intercept
+  Eigen::Vector3d ball_velocity = Eigen::Vector3d::Zero();
+  Eigen::Vector3d goal = Eigen::Vector3d::Zero();  ///< interceptor CoM at t_intercept
+  double curvature = 0.0;                          ///< target path curvature there (1/m)
+  double peak_speed = 0.0, peak_acceleration = 0.0;
+  double min_clearance = 0.0;                      ///< to the predicted target body along the approach
+  int candidates_tried = 0;
+  /// Why candidates were rejected: outside the arena, polynomial solve, speed/acceleration
+  /// limits, too close to the target's body.
+  int rejected_arena = 0, rejected_solve = 0, rejected_limits = 0, rejected_clearance = 0;
+  traj::PiecewiseTrajectory<3> trajectory;         ///< starts at t_start (local time 0)
+  double t_start = 0.0;
+  explicit operator bool() const noexcept { return succeeded(status); }
+  /// Reference at absolute time t (clamped to the plan).
+  void reference(double t, Eigen::Vector3d& p, Eigen::Vector3d& v, Eigen::Vector3d& a) const {
+    trajectory.state(t - t_start, p, v, a);
+  }
+};
+
+class InterceptPlanner {
+ public:
+  static constexpr int kMaxSegments = 12;
+
+  explicit InterceptPlanner(const InterceptSettings& settings = {}) : settings_(settings) {
+    traj::MinDerivativeSettings ms;
+    ms.derivative = 4;
+    ms.degree = 7;  // vertex carries p, v, a, jerk
+    solver_.setup(ms, kMaxSegments);
+    problem_.vertices.reserve(kMaxSegments + 1);
+    problem_.durations.reserve(kMaxSegments);
+    candidate_.trajectory.reserve(kMaxSegments);
+  }
+
+  [[nodiscard]] const InterceptSettings& settings() const { return settings_; }
+  void set_settings(const InterceptSettings& s) { settings_ = s; }
+
+  /// Plan an intercept from state (p0, v0, a0) at `now`. `out` keeps its capacity (reserve it once
+  /// with reserve(out)); allocation-free after that apart from CHOMP's own (also allocation-free).
+  Result plan(const est::PathLearner& learner, double now, const Eigen::Vector3d& p0, const Eigen::Vector3d& v0,
+              const Eigen::Vector3d& a0, InterceptPlan& out) {
+    out.status = Status::NotReady;
+    out.candidates_tried = 0;
+    reasons_ = {};
+    if (Result r = check_inputs(learner, now, p0, v0, a0); !r) return fail(out, r);
+    const InterceptSettings& s = settings_;
+    double best_kappa = INFINITY;
+    bool have_fallback = false;
+    for (double tau = now + s.t_min; tau <= now + s.t_max + 1e-9; tau += s.dt_candidate) {
+      ++out.candidates_tried;
+      if (!evaluate_candidate(learner, now, tau, p0, v0, a0)) continue;
+      if (candidate_.curvature <= s.max_curvature) {  // earliest straight-enough: take it
+        copy_candidate(out);
+        out.status = Status::Ok;
+        return Result::success();
+      }
+      if (candidate_.curvature < best_kappa) {
+        best_kappa = candidate_.curvature;
+        copy_candidate(out);
+        have_fallback = true;
+      }
+    }
+    if (have_fallback) {
+      out.status = Status::Ok;
+      out.message.assign("no straight section reachable; least curvature %.3f 1/m", best_kappa);
+      return Result::success();
+    }
+    copy_reasons(out);
+    return fail(out, Result::error(Status::Infeasible,
+                                   "no reachable intercept in [%.1f, %.1f] s (%d candidates: %d arena, %d solve, "
+                                   "%d limits, %d clearance)",
+                                   s.t_min, s.t_max, out.candidates_tried, reasons_[0], reasons_[1], reasons_[2],
+                                   reasons_[3]));
+  }
+
+  /// Re-plan for a fixed intercept time (keeps the commitment while feasible).
+  Result plan_at(const est::PathLearner& learner, double now, double tau, const Eigen::Vector3d& p0,
+                 const Eigen::Vector3d& v0, const Eigen::Vector3d& a0, InterceptPlan& out) {
+    out.status = Status::NotReady;
+    out.candidates_tried = 1;
+    if (Result r = check_inputs(learner, now, p0, v0, a0); !r) return fail(out, r);
+    if (!(tau - now > settings_.pre_time + 0.2))
+      return fail(out, Result::error(Status::Infeasible, "intercept time too close (%.2f s)", tau - now));
+    if (!evaluate_candidate(learner, now, tau, p0, v0, a0))
+      return fail(out, Result::error(Status::Infeasible, "committed intercept at %.2f s no longer feasible", tau - now));
+    copy_candidate(out);
+    out.status = Status::Ok;
+    return Result::success();
+  }
+
+  static void reserve(InterceptPlan& p) { p.trajectory.reserve(kMaxSegments); }
+
+ private:
+  static Result fail(InterceptPlan& out, const Result& r) {
+    out.status = r.status;
+    out.message = r.message;
+    return r;
+  }
+
+  static Result check_inputs(const est::PathLearner& learner, double now, const Eigen::Vector3d& p0,
+                             const Eigen::Vector3d& v0, const Eigen::Vector3d& a0) {
+    if (Result r = first_error({check_finite(now, "now"), check_finite(p0, "p0"), check_finite(v0, "v0"),
+                                check_finite(a0, "a0")});
+        !r)
+      return r;
+    if (!learner.last_fit().accepted)
+      return Result::error(Status::NotReady, "target path not learned yet (%s)", learner.last_fit().message.c_str());
+    return Result::success();
+  }
+
+  void copy_reasons(InterceptPlan& out) const {
+    out.rejected_arena = reasons_[0];
+    out.rejected_solve = reasons_[1];
+    out.rejected_limits = reasons_[2];
+    out.rejected_clearance = reasons_[3];
+  }
+
+  void copy_candidate(InterceptPlan& out) const {
+    copy_reasons(out);
+    out.t_intercept = candidate_.t_intercept;
+    out.ball = candidate_.ball;
+    out.ball_velocity = candidate_.ball_velocity;
+    out.goal = candidate_.goal;
+    out.curvature = candidate_.curvature;
+    out.peak_speed = candidate_.peak_speed;
+    out.peak_acceleration = candidate_.peak_acceleration;
+    out.min_clearance = candidate_.min_clearance;
+    out.t_start = candidate_.t_start;
+    out.trajectory.assign(candidate_.trajectory);
+    out.message = "";
+  }
+
+  // Builds and checks the plan for intercept time tau into candidate_; true when feasible.
+  bool evaluate_candidate(const est::PathLearner& learner, double now, double tau, const Eigen::Vector3d& p0,
+                          const Eigen::Vector3d& v0, const Eigen::Vector3d& a0) {
+    const InterceptSettings& s = settings_;
+    const Eigen::Vector3d e3 = Eigen::Vector3d::UnitZ();
+    const auto target = learner.predict_target(tau);
+    const double h = 0.05;
+    const Eigen::Vector3d ball = learner.predict_ball(tau, s.tether, s.gravity);
+    const Eigen::Vector3d vb =
+        (learner.predict_ball(tau + h, s.tether, s.gravity) - learner.predict_ball(tau - h, s.tether, s.gravity)) / (2 * h);
+    const double v2 = std::max(target.v.squaredNorm(), 1e-6);
+    const double kappa = (target.a - (target.a.dot(target.v) / v2) * target.v).norm() / v2;
+    const Eigen::Vector3d goal = ball - s.gripper_offset * e3;
+    if (((goal - s.arena_lower).array() < 0).any() || ((s.arena_upper - goal).array() < 0).any()) return reject(0);
+    const Eigen::Vector3d v_goal = vb + s.rise_speed * e3;
+    const Eigen::Vector3d a_goal = target.a;
+    // pre-capture point: on the ball path pre_time earlier, approach_below under it
+    const Eigen::Vector3d pre = learner.predict_ball(tau - s.pre_time, s.tether, s.gravity) -
+                                (s.gripper_offset + s.approach_below) * e3;
+    if (pre.z() < s.arena_lower.z()) return reject(0);
+    const double T_total = tau - now, T_pre = T_total - s.pre_time;
+
+    // approach waypoints: CHOMP path (optional) from p0 to pre
+    int n_mid = 0;
+    if (s.use_chomp && s.approach_points > 0) {
+      const auto tgt_now = learner.predict_target(now + 0.5 * T_pre);
+      chomp::Obstacle ob;
+      // constant-velocity approximation of the target over the approach, centred mid-way
+      ob.velocity = (learner.predict_target(now + T_pre).p - learner.predict_target(now).p) / std::max(T_pre, 1e-3);
+      ob.center = tgt_now.p - ob.velocity * (0.5 * T_pre);
+      ob.radius = s.target_radius;
+      ob.half_height = s.target_half_height;
+      chomp::Bounds bounds;
+      bounds.lower = s.arena_lower;
+      bounds.upper = s.arena_upper;
+      const auto& res = chomp_.plan(p0, pre, std::span<const chomp::Obstacle>(&ob, 1), bounds, T_pre);
+      if (res) {  // usable and clear of the (inflated) target body
+        const int N = static_cast<int>(res.path.cols());
+        n_mid = s.approach_points;
+        for (int k = 0; k < n_mid; ++k) mid_[k] = res.path.col((k + 1) * (N - 1) / (n_mid + 1));
+      }
+    }
+    // vertices: p0, mid..., pre, goal; times proportional to arc length over T_pre, then pre_time
+    points_[0] = p0;
+    for (int k = 0; k < n_mid; ++k) points_[1 + k] = mid_[k];
+    points_[1 + n_mid] = pre;
+    points_[2 + n_mid] = goal;
+    const int K = 2 + n_mid;
+    double len = 0;
+    for (int k = 0; k < K - 1; ++k) len += (points_[k + 1] - points_[k]).norm();
+    problem_.vertices.resize(static_cast<std::size_t>(K + 1));
+    problem_.durations.resize(static_cast<std::size_t>(K));
+    for (int k = 0; k < K - 1; ++k) {
+      const double frac = len > 1e-6 ? (points_[k + 1] - points_[k]).norm() / len : 1.0 / (K - 1);
+      problem_.durations[k] = std::max(frac * T_pre, 0.05);
+    }
+    problem_.durations[K - 1] = s.pre_time;
+    for (int j = 0; j <= K; ++j) {
+      problem_.vertices[j] = traj::VertexConstraint<3>{};
+      problem_.vertices[j].fix(0, points_[j]);
+    }
+    problem_.vertices[0].fix(1, v0);
+    problem_.vertices[0].fix(2, a0);
+    problem_.vertices[K].fix(1, v_goal);
+    problem_.vertices[K].fix(2, a_goal);
+    auto info = solver_.solve(problem_, candidate_.trajectory);
+    if (!info) return reject(1);
+    const auto m = traj::trajectory_maxima(candidate_.trajectory);
+    if (!(m.speed <= s.limit_margin * s.v_max && m.acceleration <= s.limit_margin * s.a_max)) return reject(2);
+    // clearance from the predicted target body during the approach (the final rise ends at the
+    // ball, 1.45 m under the target: checked up to the pre-capture point, then the vertical gap)
+    double clearance = INFINITY;
+    const double dt = 0.05;
+    Eigen::Vector3d p, v, a;
+    for (double t = 0; t <= T_pre; t += dt) {
+      candidate_.trajectory.state(t, p, v, a);
+      if (((p - s.arena_lower).array() < -1e-6).any() || ((s.arena_upper - p).array() < -1e-6).any()) return reject(0);
+      const Eigen::Vector3d e = p - learner.predict_target(now + t).p;
+      clearance = std::min(clearance, chomp::cylinder_signed_distance(e, s.target_radius, s.target_half_height));
+    }
+    if (clearance < s.min_clearance) return reject(3);
+    candidate_.t_intercept = tau;
+    candidate_.ball = ball;
+    candidate_.ball_velocity = vb;
+    candidate_.goal = goal;
+    candidate_.curvature = kappa;
+    candidate_.peak_speed = m.speed;
+    candidate_.peak_acceleration = m.acceleration;
+    candidate_.min_clearance = clearance;
+    candidate_.t_start = now;
+    return true;
+  }
+
+  bool reject(int reason) {
+    ++reasons_[reason];
+    return false;
+  }
+
+  InterceptSettings settings_;
+  std::array<int, 4> reasons_{};
+  traj::BandedMinDerivativeSolver<3> solver_;
+  traj::MinDerivativeProblem<3> problem_;
+  chomp::PaperPlanner chomp_;
+  std::array<Eigen::Vector3d, 10> mid_{};
+  std::array<Eigen::Vector3d, kMaxSegments + 1> points_{};
+  InterceptPlan candidate_;
+};
+
+/// Re-planning, abort and retry on top of InterceptPlanner, for a guidance loop.
+struct InterceptGuidanceSettings {
+  double replan_period = 0.5;  ///< seconds between re-plans
+  double commit_time = 1.0;    ///< inside this, no new intercept time is chosen
+  double abort_miss = 0.6;     ///< abort when the committed plan's goal moved more than this inside commit_time (m)
+  double retry_delay = 1.0;    ///< wait after an abort before planning again (s)
+};
+
+class InterceptGuidance {
+ public:
+  enum class Phase { Idle, Tracking, Aborted };
+
+  explicit InterceptGuidance(const InterceptSettings& s = {}, const InterceptGuidanceSettings& g = {})
+      : planner_(s), guidance_(g) {
+    InterceptPlanner::reserve(plan_);
+    InterceptPlanner::reserve(scratch_);
+  }
+
+  /// Call at the guidance rate. Returns true when a plan is active (reference available).
+  bool update(const est::PathLearner& learner, double now, const Eigen::Vector3d& p, const Eigen::Vector3d& v,
+              const Eigen::Vector3d& a) {
+    if (phase_ == Phase::Aborted && now < retry_at_) return false;
+    if (phase_ == Phase::Tracking && now < next_replan_) return true;
+    if (phase_ == Phase::Tracking && now > plan_.t_intercept + 0.5) phase_ = Phase::Idle;  // passed: miss or catch
+    next_replan_ = now + guidance_.replan_period;
+    if (!learner.last_fit().accepted) {
+      if (phase_ == Phase::Tracking) abort(now, "path fit rejected");
+      return false;
+    }
+    if (phase_ == Phase::Tracking) {
+      const double to_go = plan_.t_intercept - now;
+      if (to_go <= guidance_.commit_time) return true;  // committed: fly the plan to the end
+      // keep the committed intercept time while feasible; the reference starts from the current state
+      if (planner_.plan_at(learner, now, plan_.t_intercept, p, v, a, scratch_)) {
+        const double moved = (scratch_.goal - plan_.goal).norm();
+        std::swap(plan_, scratch_);
+        if (to_go < 2.0 * guidance_.commit_time && moved > guidance_.abort_miss) {
+          abort(now, "prediction moved the intercept point");
+          return false;
+        }
+        return true;
+      }
+      ++replans_failed_;
+    }
+    if (planner_.plan(learner, now, p, v, a, scratch_)) {
+      std::swap(plan_, scratch_);
+      phase_ = Phase::Tracking;
+      ++plans_;
+      return true;
+    }
+    if (phase_ == Phase::Tracking) abort(now, "no feasible intercept");
+    return false;
+  }
+
+  void abort(double now, const char* why) {
+    phase_ = Phase::Aborted;
+    retry_at_ = now + guidance_.retry_delay;
+    last_abort_ = why;
+    ++aborts_;
+  }
+  void reset() {
+    phase_ = Phase::Idle;
+    plans_ = aborts_ = replans_failed_ = 0;
+  }
+
+  [[nodiscard]] Phase phase() const { return phase_; }
+  [[nodiscard]] const InterceptPlan& plan() const { return plan_; }
+  [[nodiscard]] int plans() const { return plans_; }
+  [[nodiscard]] int aborts() const { return aborts_; }
+  [[nodiscard]] const char* last_abort() const { return last_abort_; }
+  [[nodiscard]] InterceptPlanner& planner() { return planner_; }
+
+ private:
+  InterceptPlanner planner_;
+  InterceptGuidanceSettings guidance_;
+  InterceptPlan plan_, scratch_;
+  Phase phase_ = Phase::Idle;
+  double next_replan_ = -INFINITY, retry_at_ = -INFINITY;
+  int plans_ = 0, aborts_ = 0, replans_failed_ = 0;
+  const char* last_abort_ = "";
+};
+
+}  // namespace flytrap::mission
