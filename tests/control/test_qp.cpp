@@ -1,0 +1,165 @@
+// Oracle: the Riccati / primal-dual active-set QP of one Gauss-Newton iteration against a dense
+// KKT solve of the same QP, with and without active input bounds; QP KKT residuals asserted.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <random>
+
+#include "flytrap/control/rti_solver.hpp"
+
+namespace {
+
+using flytrap::nmpc::NodeReference;
+using flytrap::nmpc::RtiSolver;
+using flytrap::nmpc::TrackingOcp;
+constexpr int NX = 9, NU = 3;
+
+struct DenseQp {
+  Eigen::VectorXd z, y;  // primal [dx_0..N, du_0..N-1], multipliers of the equalities
+};
+
+// Dense KKT solve of the solver's QP with its final active set imposed as equalities.
+DenseQp dense_solve(const RtiSolver& s, const Eigen::Matrix<double, 9, 1>& d0, int* n_fixed) {
+  const int N = s.horizon();
+  const int nxz = NX * (N + 1), nz = nxz + NU * N;
+  int nf = 0;
+  for (int k = 0; k < N; ++k)
+    for (int j = 0; j < NU; ++j) nf += s.qp_stage(k).active[j] != 0;
+  *n_fixed = nf;
+  const int ne = NX * (N + 1) + nf;
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(nz, nz), E = Eigen::MatrixXd::Zero(ne, nz);
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(nz), e = Eigen::VectorXd::Zero(ne);
+  auto xi = [&](int k) { return NX * k; };
+  auto ui = [&](int k) { return nxz + NU * k; };
+  for (int k = 0; k < N; ++k) {
+    const auto& st = s.qp_stage(k);
+    H.block(xi(k), xi(k), NX, NX) = st.Q;
+    H.block(ui(k), ui(k), NU, NU) = st.R;
+    H.block(ui(k), xi(k), NU, NX) = st.S;
+    H.block(xi(k), ui(k), NX, NU) = st.S.transpose();
+    g.segment(xi(k), NX) = st.q;
+    g.segment(ui(k), NU) = st.r;
+  }
+  H.block(xi(N), xi(N), NX, NX) = s.qp_terminal().Q;
+  g.segment(xi(N), NX) = s.qp_terminal().q;
+  E.block(0, 0, NX, NX).setIdentity();
+  e.head(NX) = d0;
+  for (int k = 0; k < N; ++k) {
+    const auto& st = s.qp_stage(k);
+    const int r = NX * (k + 1);
+    E.block(r, xi(k + 1), NX, NX).setIdentity();
+    E.block(r, xi(k), NX, NX) = -st.A;
+    E.block(r, ui(k), NX, NU) = -st.B;
+    e.segment(r, NX) = st.c;
+  }
+  int r = NX * (N + 1);
+  for (int k = 0; k < N; ++k)
+    for (int j = 0; j < NU; ++j)
+      if (s.qp_stage(k).active[j] != 0) {
+        E(r, ui(k) + j) = 1.0;
+        e(r) = s.qp_stage(k).w(j);
+        ++r;
+      }
+  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(nz + ne, nz + ne);
+  K.topLeftCorner(nz, nz) = H;
+  K.topRightCorner(nz, ne) = E.transpose();
+  K.bottomLeftCorner(ne, nz) = E;
+  Eigen::VectorXd rhs(nz + ne);
+  rhs << -g, e;
+  const Eigen::VectorXd sol = K.fullPivLu().solve(rhs);
+  EXPECT_LT((K * sol - rhs).cwiseAbs().maxCoeff(), 1e-8);
+  return {sol.head(nz), sol.tail(ne)};
+}
+
+struct Case {
+  double tilt_deg;
+  double step;
+  bool expect_active;
+};
+
+class RiccatiVsDense : public ::testing::TestWithParam<Case> {};
+
+TEST_P(RiccatiVsDense, SameSolutionAndKktHolds) {
+  const Case c = GetParam();
+  std::mt19937 rng(21);
+  std::normal_distribution<double> n01;
+  for (int trial = 0; trial < 6; ++trial) {
+    TrackingOcp ocp(12, 0.1);
+    ocp.set_tilt_limit(c.tilt_deg * M_PI / 180.0);
+    if (c.expect_active) {
+      ocp.u_min(2) = 8.0;
+      ocp.u_max(2) = 11.5;
+    }
+    for (int k = 0; k < 12; ++k) {
+      NodeReference r;
+      r.p << c.step, 0.3 * c.step, -0.2 * c.step;
+      r.v << 0.5 * n01(rng), 0.5 * n01(rng), 0.0;
+      ocp.set_reference(k, r);
+    }
+    NodeReference rN;
+    rN.p << c.step, 0.3 * c.step, -0.2 * c.step;
+    ocp.set_terminal_reference(rN);
+    RtiSolver solver(ocp);
+    RtiSolver::State x0 = RtiSolver::State::Zero();
+    x0(8) = 0.3 * n01(rng);
+    ASSERT_TRUE(solver.initialize(x0));
+    // perturb the guess so the defects c_k are non-zero
+    std::vector<RtiSolver::State> xs(solver.states(), solver.states() + 13);
+    std::vector<RtiSolver::Input> us(solver.inputs(), solver.inputs() + 12);
+    const double pert = c.expect_active ? 1.0 : 0.1;
+    for (auto& x : xs) x += pert * 0.05 * RtiSolver::State::NullaryExpr([&] { return n01(rng); });
+    for (auto& u : us) u += pert * 0.02 * RtiSolver::Input::NullaryExpr([&] { return n01(rng); });
+    ASSERT_TRUE(solver.initialize(xs.data(), us.data()));
+    ASSERT_TRUE(solver.prepare());
+    RtiSolver::State d0 = pert * 0.1 * RtiSolver::State::NullaryExpr([&] { return n01(rng); });
+    ASSERT_EQ(solver.solve_qp(d0), flytrap::Status::Converged);
+    int nf = 0;
+    const DenseQp dq = dense_solve(solver, d0, &nf);
+    if (c.expect_active) EXPECT_GT(nf, 0);
+    else EXPECT_EQ(nf, 0);
+    const int N = 12, nxz = NX * (N + 1);
+    double err = 0.0, scale = 1.0;
+    for (int k = 0; k < N; ++k) {
+      err = std::max(err, (solver.qp_stage(k).dx - dq.z.segment(NX * k, NX)).cwiseAbs().maxCoeff());
+      err = std::max(err, (solver.qp_stage(k).du - dq.z.segment(nxz + NU * k, NU)).cwiseAbs().maxCoeff());
+      scale = std::max(scale, solver.qp_stage(k).du.cwiseAbs().maxCoeff());
+    }
+    err = std::max(err, (solver.qp_terminal().dx - dq.z.segment(NX * N, NX)).cwiseAbs().maxCoeff());
+    EXPECT_LT(err / scale, 1e-9) << "trial " << trial;
+    // Optimality certificate of the box QP (convex): stationarity with the Riccati costates and
+    // bound multipliers, primal feasibility of the box, signs of the multipliers.
+    double stat = 0.0, primal = 0.0, sign = 0.0;
+    for (int k = 0; k < N; ++k) {
+      const auto& st = solver.qp_stage(k);
+      const auto& lam_next = (k + 1 < N) ? solver.qp_stage(k + 1).lambda : solver.qp_terminal().lambda;
+      Eigen::Matrix<double, 9, 1> rx = st.Q * st.dx + st.S.transpose() * st.du + st.q +
+                                       st.A.transpose() * lam_next - st.lambda;
+      Eigen::Matrix<double, 3, 1> gu = st.S * st.dx + st.R * st.du + st.r + st.B.transpose() * lam_next;
+      stat = std::max(stat, rx.cwiseAbs().maxCoeff());
+      // the input gradient: zero on free components, g on fixed ones (nu = -g)
+      for (int j = 0; j < NU; ++j) {
+        const double u = solver.input(k)(j) + st.du(j);
+        primal = std::max({primal, u - ocp.u_max(j), ocp.u_min(j) - u});
+        if (st.active[j] == 0) stat = std::max(stat, std::abs(gu(j)));
+        else {
+          EXPECT_NEAR(gu(j), st.g(j), 1e-8);
+          sign = std::max(sign, st.active[j] > 0 ? gu(j) : -gu(j));  // upper: g <= 0; lower: g >= 0
+        }
+      }
+      // dynamics
+      const auto& dxn = (k + 1 < N) ? solver.qp_stage(k + 1).dx : solver.qp_terminal().dx;
+      stat = std::max(stat, (st.A * st.dx + st.B * st.du + st.c - dxn).cwiseAbs().maxCoeff());
+    }
+    const auto& t = solver.qp_terminal();
+    stat = std::max(stat, (t.Q * t.dx + t.q - t.lambda).cwiseAbs().maxCoeff());
+    EXPECT_LT(stat, 1e-8) << trial;
+    EXPECT_LT(primal, 1e-10) << trial;
+    EXPECT_LT(sign, 1e-9) << trial;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Bounds, RiccatiVsDense,
+                         ::testing::Values(Case{25.0, 0.05, false}, Case{25.0, 5.0, true},
+                                           Case{3.0, 8.0, true}));
+
+}  // namespace
