@@ -1,1 +1,1 @@
-flytrap_add_test(test_estimation SOURCES test_state_estimator.cpp LABELS unit oracle)
+flytrap_add_test(test_estimation SOURCES test_state_estimator.cpp test_target_filter.cpp LABELS unit oracle)
