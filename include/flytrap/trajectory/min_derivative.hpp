@@ -487,10 +487,24 @@ MinDerivativeInfo solve_dense(const MinDerivativeProblem<D>& pb, const MinDeriva
       KKT.block(c, j * N, 1, N) = -std::pow(pb.durations[j - 1] / pb.durations[j], q) * row0;
       ++c;
     }
+  // equilibrate: one global factor on the cost (does not move the minimizer) and each
+  // constraint row by its largest entry (same constraint), so the LU sees O(1) entries
+  {
+    const double hmax = KKT.topLeftCorner(nv, nv).cwiseAbs().maxCoeff();
+    if (hmax > 0) KKT.topLeftCorner(nv, nv) /= hmax;
+    for (int k = nv; k < nv + nc; ++k) {
+      const double rmax = KKT.block(k, 0, 1, nv).cwiseAbs().maxCoeff();
+      if (rmax > 0) {
+        KKT.block(k, 0, 1, nv) /= rmax;
+        rhs.row(k) /= rmax;
+      }
+    }
+  }
   KKT.bottomLeftCorner(nc, nv) = KKT.block(nv, 0, nc, nv);
   KKT.topRightCorner(nv, nc) = KKT.block(nv, 0, nc, nv).transpose();
   KKT.bottomRightCorner(nc, nc).setZero();
   Eigen::FullPivLU<Eigen::MatrixXd> lu(KKT);
+  lu.setThreshold(1e-13);
   if (!lu.isInvertible()) {
     info.set(Result::error(Status::NumericalIssue, "KKT matrix singular: fix more derivatives"));
     return info;
