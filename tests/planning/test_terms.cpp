@@ -287,5 +287,5 @@ TEST(PlanningTerms, ObstacleSetValidation) {
   fc::Obstacle big;
   big.radius = 5.0;
   ASSERT_TRUE(set.set(std::span<const fc::Obstacle>(&big, 1)).ok());
-  EXPECT_DOUBLE_EQ(set.cost_radius(0), 6.0);
+  EXPECT_DOUBLE_EQ(set.cost_radius(0), 6.5);  // 5 + max(0.5, 0.3 * 5)
 }

@@ -49,12 +49,13 @@ struct ChompSettings {
   double eta = 1.0;                  ///< first trial step is 1/eta along -A^{-1} grad
   int max_iterations = 1000;         ///< accepted steps, over all escalation stages
   double time_budget_s = 0.1;        ///< wall-time budget of one solve; <= 0: none
-  double step_tolerance = 1e-4;      ///< stop when alpha |d|_A <= this [m]
+  double step_tolerance = 1e-3;      ///< stop when alpha |d|_A <= this [m]
   double gradient_tolerance = 1e-6;  ///< stop when |grad|_{A^-1} <= this
   double armijo = 1e-4;              ///< c1 of the sufficient-decrease test
   double backtrack = 0.5;            ///< step shrink factor
   int max_backtracks = 40;
-  int max_escalations = 4;           ///< obstacle-weight escalations when the path collides
+  int stage_iterations = 100;        ///< per weight stage: escalate after this many if colliding
+  int max_escalations = 6;           ///< obstacle-weight escalations when the path collides
   double escalation_factor = 4.0;
   double clearance_tolerance = 0.0;  ///< required clearance to the physical bodies [m]
   bool break_symmetry = true;        ///< offset paths that run through an obstacle centre
@@ -68,7 +69,7 @@ struct ChompSettings {
                              k, weights[k]);
     if (max_iterations < 0)
       return Result::error(Status::InvalidInput, "max_iterations must be >= 0");
-    if (max_escalations < 0 || max_backtracks < 1)
+    if (max_escalations < 0 || max_backtracks < 1 || stage_iterations < 1)
       return Result::error(Status::InvalidInput, "max_escalations / max_backtracks out of range");
     if (std::isnan(time_budget_s))
       return Result::error(Status::InvalidInput, "time_budget_s is NaN");
@@ -89,6 +90,7 @@ struct ChompResult {
   Message message;                  ///< why it failed, or notes (goal clamped, symmetry broken)
   int iterations = 0;               ///< accepted steps over all stages
   int escalations = 0;              ///< obstacle-weight escalations used
+  int evaluations = 0;              ///< cost + gradient evaluations (line-search trials included)
   double cost = 0.0;                ///< sum_k w_k f_k at the returned path
   std::array<double, K> term_costs{};  ///< f_k (unweighted), in template order
   std::array<double, K> weights{};     ///< w_k used in the last stage
@@ -218,14 +220,19 @@ class Chomp {
     out.col(0).setZero();
     out.col(n - 1).setZero();
     if (m <= 0) return;
-    // Forward: y_0 = g_0, y_k = g_k + c_{k-1} y_{k-1}; backward: z_k = c_k (y_k + z_{k+1}).
-    out.col(1) = g.col(1);
+    // Forward: y_0 = g_0, y_k = g_k + c_{k-1} y_{k-1}; backward: z_k = c_k (y_k + z_{k+1});
+    // out = -ds z (A^{-1} = ds K^{-1}). Raw loops over the Dim components of each point.
+    const double* gp = g.data() + Dim;  // interior point 0 = column 1
+    double* op = out.data() + Dim;
+    const double* c = inv_diag_.data();
+    for (int d = 0; d < Dim; ++d) op[d] = gp[d];
     for (Eigen::Index k = 1; k < m; ++k)
-      out.col(k + 1) = g.col(k + 1) + inv_diag_(k - 1) * out.col(k);
-    out.col(m) *= inv_diag_(m - 1);
+      for (int d = 0; d < Dim; ++d) op[k * Dim + d] = gp[k * Dim + d] + c[k - 1] * op[(k - 1) * Dim + d];
+    const double neg_ds = -path_spacing(n);
+    for (int d = 0; d < Dim; ++d) op[(m - 1) * Dim + d] *= c[m - 1];
     for (Eigen::Index k = m - 2; k >= 0; --k)
-      out.col(k + 1) = inv_diag_(k) * (out.col(k + 1) + out.col(k + 2));
-    out.middleCols(1, m) *= -path_spacing(n);  // A^{-1} = ds K^{-1}
+      for (int d = 0; d < Dim; ++d) op[k * Dim + d] = c[k] * (op[k * Dim + d] + op[(k + 1) * Dim + d]);
+    for (Eigen::Index k = 0; k < m * Dim; ++k) op[k] *= neg_ds;
   }
 
  private:
@@ -239,6 +246,7 @@ class Chomp {
     result_.message = Message();
     result_.iterations = 0;
     result_.escalations = 0;
+    result_.evaluations = 0;
     result_.cost = 0.0;
     result_.term_costs.fill(0.0);
     result_.weights = settings_.weights;
@@ -292,6 +300,7 @@ class Chomp {
   }
   double eval_gradient(const PathType& x, PathType& g, std::array<double, kNumTerms>& per,
                        const std::array<double, kNumTerms>& w) noexcept {
+    ++result_.evaluations;
     g.setZero();
     return eval_gradient_impl(x, g, per, w, std::index_sequence_for<Terms...>{});
   }
@@ -317,13 +326,17 @@ class Chomp {
 
   /// One descent stage with weights w; returns Converged, MaxIterations, Timeout or
   /// NumericalIssue.
-  Status descend(const std::array<double, kNumTerms>& w, const Stopwatch& watch) noexcept {
+  Status descend(const std::array<double, kNumTerms>& w, const Stopwatch& watch,
+                 bool& stage_capped) noexcept {
     const Eigen::Index n = num_points();
+    const int stage_end = result_.iterations + settings_.stage_iterations;
+    stage_capped = false;
     const Eigen::Index m = n - 2;
     double f = eval_gradient(x_, grad_, per_, w);
     if (!std::isfinite(f)) return Status::NumericalIssue;
     const double alpha_max = 1.0 / settings_.eta;
     double alpha = alpha_max;
+    int streak = 0;
     for (;;) {
       covariant_direction(grad_, dir_);
       const double gtd = (grad_.middleCols(1, m).array() * dir_.middleCols(1, m).array()).sum();
@@ -331,14 +344,22 @@ class Chomp {
       result_.gradient_norm = gnorm;
       if (gnorm <= settings_.gradient_tolerance) return Status::Converged;
       if (result_.iterations >= settings_.max_iterations) return Status::MaxIterations;
+      if (result_.iterations >= stage_end) {
+        stage_capped = true;
+        return Status::MaxIterations;
+      }
       if (settings_.time_budget_s > 0.0 && watch.elapsed_s() > settings_.time_budget_s)
         return Status::Timeout;
-      double a = std::min(alpha_max, 2.0 * alpha);
+      // Try the last accepted step; grow it (x2, up to 1/eta) only after three steps in a row
+      // were accepted at the first trial, so a settled step size costs one evaluation.
+      double a = streak >= 3 ? std::min(alpha_max, 2.0 * alpha) : alpha;
+      if (a > alpha) streak = 0;
       bool accepted = false;
       double ft = 0.0;
       trial_.col(0) = x_.col(0);
       trial_.col(n - 1) = x_.col(n - 1);
-      for (int bt = 0; bt < settings_.max_backtracks; ++bt) {
+      int bt = 0;
+      for (; bt < settings_.max_backtracks; ++bt) {
         trial_.middleCols(1, m) = x_.middleCols(1, m) + a * dir_.middleCols(1, m);
         ft = eval_gradient(trial_, trial_grad_, trial_per_, w);
         if (std::isfinite(ft) && ft <= f + settings_.armijo * a * gtd) {
@@ -347,6 +368,7 @@ class Chomp {
         }
         a *= settings_.backtrack;
       }
+      streak = bt == 0 ? streak + 1 : 0;
       if (!accepted) return Status::Converged;  // no decrease along -A^{-1} g: roundoff floor
       x_.swap(trial_);
       grad_.swap(trial_grad_);
@@ -390,11 +412,17 @@ class Chomp {
     Status stage = Status::Converged;
     bool rebroken = false;
     for (;;) {
-      stage = descend(w, watch);
+      bool capped = false;
+      stage = descend(w, watch, capped);
       if (stage == Status::NumericalIssue) break;
       const double clear = compute_clearance();
-      if (clear >= settings_.clearance_tolerance) break;
-      if (stage != Status::Converged) break;
+      if (clear >= settings_.clearance_tolerance) {
+        if (capped) continue;  // clear but the stage cap hit: keep descending, same weights
+        break;
+      }
+      // Out of the global iteration or time budget: stop. A converged (or per-stage capped)
+      // colliding path gets heavier obstacle weights.
+      if (stage != Status::Converged && !capped) break;
       // Descent can straighten a path onto an obstacle centre (e.g. from bunched waypoints):
       // break that saddle once before escalating.
       if (!rebroken) {
@@ -431,6 +459,8 @@ class Chomp {
       return result_;
     }
     if (clear < settings_.clearance_tolerance) {
+      const bool budget_spent = stage == Status::Timeout ||
+                                result_.iterations >= settings_.max_iterations;
       int worst = 0;
       for (int j = 1; j < result_.num_obstacles; ++j)
         if (result_.min_clearance[j] < result_.min_clearance[worst]) worst = j;
@@ -438,7 +468,7 @@ class Chomp {
       result_.message.assign("path intersects obstacle %d (clearance %.3f m) after %d weight "
                              "escalations%s",
                              worst, result_.min_clearance[worst], result_.escalations,
-                             stage == Status::Converged ? "" : " (budget spent)");
+                             budget_spent ? " (budget spent)" : "");
       return result_;
     }
     result_.status = stage;

@@ -71,9 +71,10 @@ struct ObstacleSet {
   int count = 0;
   /// Safety margin added to the physical radius to get the cost radius:
   /// R = R_p + max(margin, margin_ratio * R_p). The ratio keeps the cost support around the whole
-  /// physical cylinder (its rim at height H_p = R_p needs R >= 1.155 R_p).
+  /// physical cylinder (its rim at height H_p = R_p needs R >= 1.155 R_p) with room for the
+  /// cubic cost to have a useful gradient there (0.3: measured on the 1000-scene test).
   double margin = 0.5;
-  double margin_ratio = 0.2;
+  double margin_ratio = 0.3;
   PathTiming timing{};  ///< when each path point is reached (moving obstacles)
 
   [[nodiscard]] double cost_radius(int j) const noexcept {
@@ -212,10 +213,7 @@ double obstacle_integral(const ObstacleSet& set, const Fades& fades, const Path<
     const double s = static_cast<double>(i) * ds;
     const double t = set.timing.time_at(s);
     const Eigen::Vector3d xi = x.col(i);
-    const Eigen::Vector3d chord = x.col(i + 1) - x.col(i - 1);
-    const double len = chord.norm();
-    const double v = 0.5 * len;  // |x'_i| ds
-    double ci = 0.0;             // sum_j fade * c_j(x_i)
+    double ci = 0.0;  // sum_j fade * c_j(x_i)
     Eigen::Vector3d gi = Eigen::Vector3d::Zero();
     for (int j = 0; j < set.count; ++j) {
       const double w = fades.at(j, s);
@@ -224,6 +222,9 @@ double obstacle_integral(const ObstacleSet& set, const Fades& fades, const Path<
       ci += w * cost(j, e, grad ? &gi : nullptr, w);
     }
     if (ci == 0.0) continue;
+    const Eigen::Vector3d chord = x.col(i + 1) - x.col(i - 1);
+    const double len = chord.norm();
+    const double v = 0.5 * len;  // |x'_i| ds
     f += ci * v;
     if (grad) {
       grad->col(i) += (weight * v) * gi;

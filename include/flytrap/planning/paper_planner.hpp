@@ -37,7 +37,7 @@ struct Bounds {
 struct PaperPlannerSettings {
   PaperChomp::Settings chomp{};  ///< N, weights (1, 5, 10, 15), tolerances, budgets
   double margin = 0.5;           ///< safety margin added to every physical radius [m]
-  double margin_ratio = 0.2;     ///< ... at least this fraction of the radius
+  double margin_ratio = 0.3;     ///< ... at least this fraction of the radius
 };
 
 class PaperPlanner {
