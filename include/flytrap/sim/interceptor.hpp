@@ -62,7 +62,9 @@ class InterceptorModel {
   /// Flying at `position` with velocity `velocity`, level, thrust = hover thrust (for tests and
   /// for scenarios that start airborne).
   void reset_flying(const Vec3& position, const Vec3& velocity, double yaw) noexcept {
+    const double extra = extra_mass_;  // a caught ball stays caught
     reset(position, yaw);
+    extra_mass_ = extra;
     x_.segment<3>(3) = velocity;
     x_(12) = mass() * g_;
     on_ground_ = false;

@@ -209,7 +209,22 @@ class TargetTrajectory {
         L.path_omega[j][ax] = two_pi / rng_jitter.uniform(cfg.jitter_period_min, cfg.jitter_period_max);
         L.path_phase[j][ax] = rng_jitter.uniform(0.0, two_pi);
       }
-    Result r = setup(cfg, L);
+    // Yaw mixes the eight's length into the arena's width: rescale a and b (fixed point, a few
+    // iterations) until the world-frame bounding box covers exactly `coverage` of each side.
+    Result r;
+    for (int it = 0; it < 5; ++it) {
+      r = setup(cfg, L);
+      if (!r) return r;
+      Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+      for (int i = 0; i < 2000; ++i) {
+        const Vec3 p = nominal_point(path_.length() * i / 2000.0);
+        lo = lo.cwiseMin(p);
+        hi = hi.cwiseMax(p);
+      }
+      L.half_length *= L.coverage * arena.size.x() / (hi.x() - lo.x());
+      L.half_width *= L.coverage * arena.size.y() / (hi.y() - lo.y());
+    }
+    r = setup(cfg, L);
     if (!r) return r;
     layout_.start_arc_length = cfg.random_start_phase ? u_phase * path_.length() : path_.crossing_arc_length();
     return Result::success();

@@ -92,8 +92,10 @@ class World {
  public:
   /// Validates the scenario, draws the layout from its seed and puts everything at t = 0:
   /// interceptor landed on the take-off pad, target at its start point, ball settled.
+  /// On failure the world is not ready (step() returns NotReady) until a successful reset.
   Result reset(const Scenario& sc) {
     if (Result r = validate(sc); !r) return r;
+    ready_ = false;
     sc_ = sc;
     h_ = 1.0 / sc.physics_rate;
     tick_ = 0;
@@ -172,6 +174,18 @@ class World {
     out_.t_begin = t_;
     for (long k = 0; k < n; ++k) tick(cmd);
     out_.t_end = t_;
+    return Result::success();
+  }
+
+  /// Puts the interceptor in the air at `position` with `velocity` and heading `yaw`, level,
+  /// at hover thrust (for scenarios that start airborne and for tests). Contacts are evaluated
+  /// at the next tick.
+  Result set_interceptor_state(const Vec3& position, const Vec3& velocity, double yaw) noexcept {
+    if (!ready_) return Result::error(Status::NotReady, "sim::World::set_interceptor_state before reset");
+    if (!position.allFinite() || !velocity.allFinite() || !std::isfinite(yaw))
+      return Result::error(Status::InvalidInput, "set_interceptor_state: non-finite position/velocity/yaw");
+    if (position.z() < 0.0) return Result::error(Status::InvalidInput, "set_interceptor_state: z = %g < 0", position.z());
+    vehicle_.reset_flying(position, velocity, yaw);
     return Result::success();
   }
 
