@@ -40,11 +40,11 @@ struct TrackEstimate {
   double position_sigma = 1e3;  ///< 1-sigma position uncertainty (largest axis) [m]
   double age_s = 1e9;           ///< time since the last measurement update [s]
   /// Constant-acceleration prediction tau seconds ahead (acceleration faded over `fade_s`).
-  [[nodiscard]] Eigen::Vector3d predict(double tau, double fade_s = 1.5) const {
+  [[nodiscard]] Eigen::Vector3d predict(double tau, double fade_s = 0.5) const {
     const double ta = std::min(tau, fade_s);
     return position + velocity * tau + 0.5 * acceleration * ta * (2.0 * tau - ta);
   }
-  [[nodiscard]] Eigen::Vector3d predict_velocity(double tau, double fade_s = 1.5) const {
+  [[nodiscard]] Eigen::Vector3d predict_velocity(double tau, double fade_s = 0.5) const {
     return velocity + acceleration * std::min(tau, fade_s);
   }
 };
@@ -60,6 +60,10 @@ struct Goal {
   double stiffness = 1.0;          ///< reference filter natural frequency [rad/s]
   ControlProfile control = ControlProfile::Normal;
   bool holds_plan = false;         ///< CATCH_BALL: the goal comes from a frozen plan
+  double max_vertical_speed = 4.0; ///< reference climb / sink rate cap [m/s]
+  /// the reference stays in this box (the runner sets it from the geofence)
+  Eigen::Vector3d box_min = Eigen::Vector3d::Constant(-1e9);
+  Eigen::Vector3d box_max = Eigen::Vector3d::Constant(1e9);
 };
 
 struct GuidanceSettings {
@@ -79,12 +83,15 @@ struct GuidanceSettings {
   double tether_length = 1.45;       ///< ball under the target [m]
   double min_altitude = 1.5;         ///< never lower than this [m]
   // catch (chase strategy)
-  double catch_duration = 3.0;       ///< T_catch: offset shrinks to zero over this time [s]
-  double catch_overshoot_s = 0.8;    ///< keep flying through (rising) this long after T_catch
-  double catch_rise = 0.25;          ///< gripper ends this far above the ball centre [m]
-  double catch_max_sigma = 0.6;      ///< catch only with a ball estimate this good [m]
+  double catch_closing_speed = 2.0;  ///< relative speed along the ball's motion while closing [m/s]
+  double catch_closing_ramp = 0.8;   ///< the closing speed ramps up over this time [s]
+  double catch_level_distance = 1.6; ///< the cage is level with the ball from this far behind [m]
+  double catch_pass_distance = 0.6;  ///< the attempt ends this far past the ball [m]
+  double catch_level_offset = 0.0;   ///< cage centre this far above the ball centre when level [m]
+  double catch_max_stale = 0.8;      ///< abort when the ball was not measured for this long [s]
+  double catch_max_sigma = 0.5;      ///< catch only with a ball estimate this good [m]
   double catch_max_target_accel = 3.0;  ///< ... and not in a hard turn [m/s^2]
-  double catch_start_max_error = 2.5;   ///< ... and when close to the follow pose [m]
+  double catch_start_max_error = 2.0;   ///< ... and when close to the follow pose [m]
   // balloons
   double balloon_standoff = 3.0;     ///< approach point this far from the balloon [m]
   double balloon_pass_speed = 2.0;   ///< burst pass speed [m/s]
@@ -184,7 +191,17 @@ inline Goal follow_short_goal(const GuidanceInput& in, const GuidanceSettings& s
   return g;
 }
 
-/// The paper's chase, made precise: match velocity from behind/below, then close and rise.
+/// The paper's chase, made precise for a cage above the centre of mass. Along the ball's
+/// horizontal motion e (updated every tick) the cage's offset behind the ball is
+///   s(t) = s0 - v_c R(t),  R(t) = t_r (u^3 - u^4 / 2) for u = t / t_r < 1, t_r / 2 + (t - t_r) after,
+/// i.e. the closing speed ramps smoothly from 0 to v_c (relative speed at capture ~ v_c, far under
+/// the cage's limit), and the vertical offset below the ball is
+///   h(s) = h0 S((s - L) / (s0 - L)),  S(x) = 3x^2 - 2x^3 on [0, 1],
+/// so the cage rises from below and is level with the ball (and the camera still sees it) for the
+/// last L metres: the ball then enters the cage from behind through its open side, the tether
+/// above the hull. Cross-track errors and the height error are what decide a catch; both are
+/// measured by the camera's bearing (precise), while the poor box range lies along e. The attempt
+/// ends `pass` metres past the ball (a miss), or when the ball estimate is stale.
 class ChaseStrategy final : public CatchStrategy {
  public:
   void begin(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
@@ -194,57 +211,76 @@ class ChaseStrategy final : public CatchStrategy {
     plan.direction = horizontal_direction(ball.velocity, ball.position - in.position);
     const Eigen::Vector3d grip = in.position + s.gripper_height * Eigen::Vector3d::UnitZ();
     const Eigen::Vector3d rel = ball.position - grip;
-    plan.start_back = std::clamp(rel.dot(plan.direction), 0.5, 8.0);
-    plan.start_below = std::clamp(rel.z(), 0.2, 3.0);
+    plan.start_back = std::clamp(rel.dot(plan.direction), s.catch_level_distance + 0.5, 8.0);
+    plan.start_below = std::clamp(rel.z(), 0.0, 3.0);
     plan.last_ball = ball;
     plan.last_ball_time_s = in.time_s;
   }
 
+  /// Along-track offset behind the ball and its rate at time t into the attempt.
+  static void along(const GuidanceSettings& s, const CatchPlan& plan, double t, double& off, double& rate) {
+    const double tr = s.catch_closing_ramp, vc = s.catch_closing_speed;
+    if (t < tr) {
+      const double u = t / tr;
+      off = plan.start_back - vc * tr * (u * u * u - 0.5 * u * u * u * u);
+      rate = -vc * (3 * u * u - 2 * u * u * u);
+    } else {
+      off = plan.start_back - vc * (0.5 * tr + (t - tr));
+      rate = -vc;
+    }
+  }
+
   Goal goal(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
-    // use the freshest ball estimate; when it is stale (ball above the camera), predict the last
-    TrackEstimate ball = in.ball.valid ? in.ball : plan.last_ball;
-    double tau = 0.0;
-    if (in.ball.valid && in.ball.age_s < 0.3) {
+    const bool fresh = in.ball.valid && in.ball.age_s < 0.25;
+    if (fresh) {
       plan.last_ball = in.ball;
       plan.last_ball_time_s = in.time_s;
-    } else {
-      ball = plan.last_ball;
-      tau = in.time_s - plan.last_ball_time_s;
     }
-    const Eigen::Vector3d bp = ball.predict(tau);
-    const Eigen::Vector3d bv = ball.predict_velocity(tau);
-    const double T = s.catch_duration;
+    const TrackEstimate& ball = fresh ? in.ball : plan.last_ball;
+    const double tau = fresh ? 0.0 : in.time_s - plan.last_ball_time_s;
+    const Eigen::Vector3d bp = ball.predict(tau, 0.3);
+    const Eigen::Vector3d bv = ball.predict_velocity(tau, 0.3);
+    plan.direction = horizontal_direction(bv, plan.direction);
     const double t = in.time_s - plan.start_time_s;
-    const double u = std::clamp(t / T, 0.0, 1.0);
-    // smooth shrink: w(u) = 1 - (10u^3 - 15u^4 + 6u^5), w' = -30 u^2 (1-u)^2 / T
-    const double w = 1.0 - u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
-    const double dw = (t < T) ? -30.0 * u * u * (1.0 - u) * (1.0 - u) / T : 0.0;
-    const double rise = s.catch_rise * std::clamp((t - 0.6 * T) / (0.4 * T + s.catch_overshoot_s), 0.0, 1.0);
+    double off = 0, rate = 0;
+    along(s, plan, t, off, rate);
+    const double L = s.catch_level_distance;
+    const double span = std::max(plan.start_back - L, 1e-3);
+    const double x = std::clamp((off - L) / span, 0.0, 1.0);
+    const double h = plan.start_below * x * x * (3 - 2 * x);
+    const double dh = (off > L && off < plan.start_back) ? plan.start_below * 6 * x * (1 - x) * rate / span : 0.0;
     const Eigen::Vector3d z = Eigen::Vector3d::UnitZ();
-    const Eigen::Vector3d offset = -plan.start_back * w * plan.direction - plan.start_below * w * z + rise * z;
-    const Eigen::Vector3d doffset = -(plan.start_back * plan.direction + plan.start_below * z) * dw;
+    // past the ball (a miss): drop below the tether before falling back
+    const double drop = off < 0 ? std::min(1.0, -off / std::max(s.catch_pass_distance, 1e-3)) * 1.0 : 0.0;
+    const Eigen::Vector3d offset = -off * plan.direction - h * z + (s.catch_level_offset - drop) * z;
+    const Eigen::Vector3d doffset = -rate * plan.direction - dh * z;
     Goal g;
     g.position = bp + offset - s.gripper_height * z;
-    g.position.z() = std::max(g.position.z(), s.min_altitude);
+    g.position.z() = std::max(g.position.z(), s.min_altitude + 1.0);
     g.velocity = bv + doffset;
+    // feed-forward: the carrier's (target's) acceleration, smoother than the swinging ball's
     g.acceleration = in.target.valid ? in.target.acceleration : Eigen::Vector3d::Zero();
     g.yaw = std::atan2(plan.direction.y(), plan.direction.x());
-    g.max_speed = bv.norm() + 4.0;
+    g.max_speed = bv.norm() + s.catch_closing_speed + 3.0;
     g.max_accel = s.ref_accel_catch;
-    g.stiffness = 2.5;
+    g.stiffness = 3.0;
     g.control = ControlProfile::Aggressive;
-    g.holds_plan = !(in.ball.valid && in.ball.age_s < 0.3);
+    g.holds_plan = !fresh;
     return g;
   }
 
   [[nodiscard]] bool finished(const GuidanceInput& in, const GuidanceSettings& s,
                               const CatchPlan& plan) const override {
-    return in.time_s - plan.start_time_s > s.catch_duration + s.catch_overshoot_s;
+    const double t = in.time_s - plan.start_time_s;
+    double off = 0, rate = 0;
+    along(s, plan, t, off, rate);
+    const bool stale = in.time_s - plan.last_ball_time_s > s.catch_max_stale;
+    return off < -s.catch_pass_distance || stale;
   }
 
   [[nodiscard]] bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const override {
     if (!in.ball.valid || !in.target.valid) return false;
-    if (in.ball.position_sigma > s.catch_max_sigma) return false;
+    if (in.ball.position_sigma > s.catch_max_sigma || in.ball.age_s > 0.2) return false;
     if (in.target.acceleration.head<2>().norm() > s.catch_max_target_accel) return false;
     const Goal f = follow_short_goal(in, s);
     return (f.position - in.position).norm() < s.catch_start_max_error &&

@@ -49,12 +49,13 @@ struct MissionSettings {
   double ball_time_limit = -1.0;      ///< ball task time [s] (<0: whole trial, minus landing reserve)
   double landing_reserve = 40.0;      ///< time kept for delivering and landing [s]
   double takeoff_altitude_tolerance = 0.5;
+  double geofence_margin = 2.0;       ///< the reference keeps this far inside the geofence [m]
   GuidanceSettings guidance;
   SearchSettings search;
   EventSettings events;
   detail::RangingSettings ranging;
-  detail::TrackFilterSettings target_filter;
-  detail::TrackFilterSettings ball_filter{.jerk_density = 60.0};
+  detail::TrackFilterSettings target_filter{.jerk_density = 4.0};
+  detail::TrackFilterSettings ball_filter{.jerk_density = 8.0};
   InterceptStrategy strategy = InterceptStrategy::Chase;
   bool use_true_state = false;        ///< bypass the estimator (debugging)
   double max_wall_s = 300.0;          ///< a trial using more wall time than this is ended
@@ -68,8 +69,8 @@ struct MissionSettings {
       return Result::error(Status::InvalidInput, "mission.replan_rate: %g must be in (0, control_rate]", replan_rate);
     if (!(horizon > 0.1 && horizon <= 6.0))
       return Result::error(Status::InvalidInput, "mission.horizon: %g outside (0.1, 6] s", horizon);
-    if (!(guidance.standoff > 0.5 && guidance.catch_duration > 0.5))
-      return Result::error(Status::InvalidInput, "mission.guidance: standoff and catch_duration must be > 0.5");
+    if (!(guidance.standoff > 0.5 && guidance.catch_closing_speed > 0.1))
+      return Result::error(Status::InvalidInput, "mission.guidance: standoff must be > 0.5 m and catch_closing_speed > 0.1 m/s");
     if (!(max_wall_s > 0)) return Result::error(Status::InvalidInput, "mission.max_wall_s must be > 0");
     return Result::success();
   }
@@ -87,6 +88,7 @@ struct LogSample {
   Eigen::Vector3d ball = Eigen::Vector3d::Zero();
   Eigen::Vector3d ball_estimate = Eigen::Vector3d::Zero();
   bool ball_estimate_valid = false;
+  double ball_estimate_age = 0;  ///< time since the ball filter's last update [s]
   double ball_distance = 0;    ///< ball centre to cage centre [m] (truth)
   double target_clearance = 0; ///< hull to target body [m] (truth)
   double speed = 0;
@@ -132,6 +134,7 @@ struct TrialResult {
   double solve_time_max_us = 0;
   double solve_time_p99_us = 0;
   long controller_failures = 0;
+  int estimator_restarts = 0;
   long frames = 0;
   long detections_used = 0;
   int transitions = 0;
@@ -230,6 +233,7 @@ class MissionRunner {
     solve_times_.reserve(static_cast<std::size_t>(sc.duration * ms.control_rate) + 16);
     log_every_ = ms.log_rate > 0 ? std::max(1L, std::lround(ms.control_rate / ms.log_rate)) : 0;
     tick_ = 0;
+    rtk_accepted_ = rtk_gated_mark_ = 0;
     state_entry_s_ = 0;
     search_clock_ = 0;
     plan_ = CatchPlan{};
@@ -337,6 +341,25 @@ class MissionRunner {
       estimator_->predict({Stamp(imu.arrival), imu.accel, imu.gyro});
     }
     flush(out.t_end + 1.0);
+    // watchdog: a filter that rejects every RTK fix has diverged (e.g. after a hard touch-down);
+    // restart it from the latest fix and VIO velocity, keeping its attitude
+    const auto& st = estimator_->stats();
+    if (st.rtk.accepted != rtk_accepted_) {
+      rtk_accepted_ = st.rtk.accepted;
+      rtk_gated_mark_ = st.rtk.gated;
+    } else if (st.rtk.gated - rtk_gated_mark_ >= 5 && !out.rtk.empty()) {
+      const Eigen::Vector3d v0 = out.vio.empty() ? own_v_ : out.vio.back().velocity;
+      const est::Odometry o = estimator_->odometry();
+      est::InitialUncertainty iu;
+      iu.position = 0.1;
+      iu.velocity = 0.3;
+      iu.attitude = 0.05;
+      iu.yaw = 0.1;
+      estimator_->initialize(Stamp(out.imu.empty() ? out.t_end : out.imu.back().arrival), out.rtk.back().position, v0,
+                             o.orientation, iu, o.accel_bias, o.gyro_bias);
+      rtk_gated_mark_ = st.rtk.gated;
+      ++result_.estimator_restarts;
+    }
     const est::Odometry o = estimator_->odometry();
     own_p_ = o.position;
     own_v_ = o.velocity;
@@ -559,11 +582,12 @@ class MissionRunner {
       case State::BURST_BALLOON: g = guidance_->burst_balloon(in, balloon_est_, burst_dir_); break;
       case State::LAND: g = guidance_->land(in, world_.ball_caught() ? zone : pad); break;
     }
-    // keep the goal inside the geofence (margin for the hull)
-    const double m = 1.5;
-    g.position.x() = std::clamp(g.position.x(), m, sc_.arena.size.x() - m);
-    g.position.y() = std::clamp(g.position.y(), m, sc_.arena.size.y() - m);
-    g.position.z() = std::min(g.position.z(), sc_.arena.size.z() - m);
+    // keep the goal and the reference inside the geofence (margin for the hull and tracking)
+    const double m = sc_.arena.geofence_margin + ms_.geofence_margin;
+    g.box_min = Eigen::Vector3d(m, m, s == State::LAND ? -1.0 : ms_.guidance.min_altitude);
+    g.box_max = Eigen::Vector3d(sc_.arena.size.x() - m, sc_.arena.size.y() - m, sc_.arena.size.z() - m);
+    if (s == State::START_STATE || s == State::TAKE_OFF) g.box_min.z() = -1.0;
+    g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;
     if (s == State::SEARCH) search_clock_ += replan_every_ * dt_;
   }
@@ -644,6 +668,7 @@ class MissionRunner {
       const TrackEstimate be = ball_.estimate(t);
       s.ball_estimate = be.position;
       s.ball_estimate_valid = be.valid;
+      s.ball_estimate_age = be.age_s;
       s.ball_distance = ball_distance();
       s.target_clearance = sim::cylinder_clearance(x.position, sc_.interceptor.hull_radius, sc_.interceptor.hull_height,
                                                    world_.target().position, sc_.target.body_radius,
@@ -729,6 +754,7 @@ class MissionRunner {
   std::vector<LogSample> log_;
   std::vector<float> solve_times_;
   Stopwatch wall_;
+  long rtk_accepted_ = 0, rtk_gated_mark_ = 0;
   bool ready_ = false, finished_ = false;
 };
 

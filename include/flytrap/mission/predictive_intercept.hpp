@@ -13,13 +13,16 @@
 // 2. Capture state. The gripper sits `gripper_offset` above the interceptor's centre of mass,
 //    so the CoM must be at G = B - gripper_offset e3 at tau, moving with V_b + rise_speed e3
 //    (the ball enters the cage from below at `rise_speed` relative speed), with the ball's
-//    acceleration. A pre-capture waypoint `approach_below` under the ball path, `pre_time`
-//    seconds earlier, makes the last part of the approach a rise from below along the ball path.
-// 3. Approach path. From p0 to the pre-capture point, CHOMP (the paper's planner) around the
-//    target UAV's predicted cylinder (moving obstacle, velocity from the prediction), then a
-//    minimum-snap polynomial through a few points of that path, the pre-capture point and the
-//    capture state, with fixed segment times (arc-length proportional) so that it arrives
-//    exactly at tau with the capture velocity and acceleration.
+//    acceleration. Near the capture the relative motion is then a rise at rise_speed: the ball
+//    enters the cage from below. The plan is checked to keep the gripper under the ball for the
+//    last `pre_time` seconds.
+// 3. Approach path. First the direct approach: one minimum-snap segment from (p0, v0, a0) to the
+//    capture state, arriving exactly at tau (its speed profile is free). If that passes too close
+//    to the target UAV's predicted body, CHOMP (the paper's planner) plans around the predicted
+//    cylinder (a moving obstacle), and the polynomial goes through a few points of that path,
+//    timed by the direct approach's arc-length profile. (A pre-capture waypoint with a short last
+//    segment was tried first and rejected: minimum snap with very unequal segment durations
+//    pushes a large excursion into the long segment.)
 // 4. Selection. The earliest candidate on a straight-enough section (kappa <= max_curvature)
 //    whose trajectory stays inside `limit_margin` of v_max, a_max (exact peaks) and clears the
 //    target's predicted body by `min_clearance` is taken; if none is straight enough, the
@@ -57,12 +60,12 @@ struct InterceptSettings {
   double tether = 1.45;          ///< ball tether length (m)
   double gripper_offset = 0.35;  ///< gripper centre above the interceptor's CoM (m)
   double rise_speed = 0.4;       ///< ball enters the cage from below at this relative speed (m/s)
-  double approach_below = 1.2;   ///< pre-capture point this far under the capture point (m)
-  double pre_time = 1.0;         ///< ... reached this long before the intercept (s)
+  double pre_time = 1.0;         ///< the gripper stays under the ball this long before capture (s)
   // limits (the trajectory must stay inside limit_margin of them)
   double v_max = 14.0;           ///< m/s
   double a_max = 6.0;            ///< m/s^2 horizontal+vertical (tilt ~35 deg with margin)
-  double limit_margin = 0.85;
+  double limit_margin = 0.85;    ///< a new intercept must stay inside this fraction of the limits
+  double commit_limit_margin = 1.0;  ///< a committed one is kept while inside this (hysteresis)
   double min_clearance = 0.6;    ///< from the target's predicted body (m), before the capture rise
   double target_radius = 0.45;   ///< target body radius (m)
   double target_half_height = 0.25;
@@ -77,10 +80,10 @@ struct InterceptSettings {
     return first_error({check_positive(t_min, "t_min"), check_positive(t_max - t_min, "t_max - t_min"),
                         check_positive(dt_candidate, "dt_candidate"), check_positive(max_curvature, "max_curvature"),
                         check_positive(tether, "tether"), check_non_negative(gripper_offset, "gripper_offset"),
-                        check_non_negative(rise_speed, "rise_speed"), check_positive(approach_below, "approach_below"),
-                        check_positive(pre_time, "pre_time"), check_positive(t_min - pre_time, "t_min - pre_time"),
+                        check_non_negative(rise_speed, "rise_speed"), check_positive(pre_time, "pre_time"), check_positive(t_min - pre_time, "t_min - pre_time"),
                         check_positive(v_max, "v_max"), check_positive(a_max, "a_max"),
                         check_in_range(limit_margin, 0.1, 1.0, "limit_margin"),
+                        check_in_range(commit_limit_margin, limit_margin, 1.0, "commit_limit_margin"),
                         check_non_negative(min_clearance, "min_clearance"), check_bounds(arena_lower, arena_upper, "arena"),
                         check_in_range(approach_points, 0, 8, "approach_points")});
   }
@@ -100,7 +103,8 @@ struct InterceptPlan {
   int candidates_tried = 0;
   /// Why candidates were rejected: outside the arena, polynomial solve, speed/acceleration
   /// limits, too close to the target's body.
-  int rejected_arena = 0, rejected_solve = 0, rejected_limits = 0, rejected_clearance = 0;
+  bool around_target = false;  ///< the approach was planned around the target by CHOMP
+  int rejected_arena = 0, rejected_solve = 0, rejected_limits = 0, rejected_clearance = 0, rejected_below = 0;
   traj::PiecewiseTrajectory<3> trajectory;         ///< starts at t_start (local time 0)
   double t_start = 0.0;
   explicit operator bool() const noexcept { return succeeded(status); }
@@ -140,7 +144,7 @@ class InterceptPlanner {
     bool have_fallback = false;
     for (double tau = now + s.t_min; tau <= now + s.t_max + 1e-9; tau += s.dt_candidate) {
       ++out.candidates_tried;
-      if (!evaluate_candidate(learner, now, tau, p0, v0, a0)) continue;
+      if (!evaluate_candidate(learner, now, tau, p0, v0, a0, s.limit_margin)) continue;
       if (candidate_.curvature <= s.max_curvature) {  // earliest straight-enough: take it
         copy_candidate(out);
         out.status = Status::Ok;
@@ -160,9 +164,9 @@ class InterceptPlanner {
     copy_reasons(out);
     return fail(out, Result::error(Status::Infeasible,
                                    "no reachable intercept in [%.1f, %.1f] s (%d candidates: %d arena, %d solve, "
-                                   "%d limits, %d clearance)",
+                                   "%d limits, %d clearance, %d not from below)",
                                    s.t_min, s.t_max, out.candidates_tried, reasons_[0], reasons_[1], reasons_[2],
-                                   reasons_[3]));
+                                   reasons_[3], reasons_[4]));
   }
 
   /// Re-plan for a fixed intercept time (keeps the commitment while feasible).
@@ -170,11 +174,15 @@ class InterceptPlanner {
                  const Eigen::Vector3d& v0, const Eigen::Vector3d& a0, InterceptPlan& out) {
     out.status = Status::NotReady;
     out.candidates_tried = 1;
+    reasons_ = {};
     if (Result r = check_inputs(learner, now, p0, v0, a0); !r) return fail(out, r);
     if (!(tau - now > settings_.pre_time + 0.2))
       return fail(out, Result::error(Status::Infeasible, "intercept time too close (%.2f s)", tau - now));
-    if (!evaluate_candidate(learner, now, tau, p0, v0, a0))
-      return fail(out, Result::error(Status::Infeasible, "committed intercept at %.2f s no longer feasible", tau - now));
+    if (!evaluate_candidate(learner, now, tau, p0, v0, a0, settings_.commit_limit_margin))
+      return fail(out, Result::error(Status::Infeasible,
+                                     "committed intercept at %.2f s no longer feasible (%d arena, %d solve, %d limits, "
+                                     "%d clearance, %d not from below)",
+                                     tau - now, reasons_[0], reasons_[1], reasons_[2], reasons_[3], reasons_[4]));
     copy_candidate(out);
     out.status = Status::Ok;
     return Result::success();
@@ -205,6 +213,7 @@ class InterceptPlanner {
     out.rejected_solve = reasons_[1];
     out.rejected_limits = reasons_[2];
     out.rejected_clearance = reasons_[3];
+    out.rejected_below = reasons_[4];
   }
 
   void copy_candidate(InterceptPlan& out) const {
@@ -217,6 +226,7 @@ class InterceptPlanner {
     out.peak_speed = candidate_.peak_speed;
     out.peak_acceleration = candidate_.peak_acceleration;
     out.min_clearance = candidate_.min_clearance;
+    out.around_target = candidate_.around_target;
     out.t_start = candidate_.t_start;
     out.trajectory.assign(candidate_.trajectory);
     out.message = "";
@@ -224,7 +234,7 @@ class InterceptPlanner {
 
   // Builds and checks the plan for intercept time tau into candidate_; true when feasible.
   bool evaluate_candidate(const est::PathLearner& learner, double now, double tau, const Eigen::Vector3d& p0,
-                          const Eigen::Vector3d& v0, const Eigen::Vector3d& a0) {
+                          const Eigen::Vector3d& v0, const Eigen::Vector3d& a0, double margin) {
     const InterceptSettings& s = settings_;
     const Eigen::Vector3d e3 = Eigen::Vector3d::UnitZ();
     const auto target = learner.predict_target(tau);
@@ -238,71 +248,50 @@ class InterceptPlanner {
     if (((goal - s.arena_lower).array() < 0).any() || ((s.arena_upper - goal).array() < 0).any()) return reject(0);
     const Eigen::Vector3d v_goal = vb + s.rise_speed * e3;
     const Eigen::Vector3d a_goal = target.a;
-    // pre-capture point: on the ball path pre_time earlier, approach_below under it
-    const Eigen::Vector3d pre = learner.predict_ball(tau - s.pre_time, s.tether, s.gravity) -
-                                (s.gripper_offset + s.approach_below) * e3;
-    if (pre.z() < s.arena_lower.z()) return reject(0);
-    const double T_total = tau - now, T_pre = T_total - s.pre_time;
+    const double T_total = tau - now;
 
-    // approach waypoints: CHOMP path (optional) from p0 to pre
-    int n_mid = 0;
-    if (s.use_chomp && s.approach_points > 0) {
-      const auto tgt_now = learner.predict_target(now + 0.5 * T_pre);
-      chomp::Obstacle ob;
-      // constant-velocity approximation of the target over the approach, centred mid-way
-      ob.velocity = (learner.predict_target(now + T_pre).p - learner.predict_target(now).p) / std::max(T_pre, 1e-3);
-      ob.center = tgt_now.p - ob.velocity * (0.5 * T_pre);
+    // 1. the direct approach: one minimum-snap segment from the current state to the capture
+    //    state (its speed profile is free, so it accelerates from rest as needed)
+    int K = 1;
+    candidate_.around_target = false;
+    points_[0] = p0;
+    points_[1] = goal;
+    times_[0] = T_total;
+    if (!solve_through(K, v0, a0, v_goal, a_goal)) return reject(1);
+    int why = check_candidate(learner, now, tau, margin);
+    // 2. blocked by the target's body: CHOMP around its predicted cylinder, then the polynomial
+    //    through a few of its points, timed by the direct approach's arc-length profile
+    if (why == 3 && s.use_chomp && s.approach_points > 0) {
+      chomp::Obstacle ob;  // constant-velocity approximation of the target over the approach
+      ob.velocity = (learner.predict_target(tau).p - learner.predict_target(now).p) / std::max(T_total, 1e-3);
+      ob.center = learner.predict_target(now).p;
       ob.radius = s.target_radius;
       ob.half_height = s.target_half_height;
       chomp::Bounds bounds;
       bounds.lower = s.arena_lower;
       bounds.upper = s.arena_upper;
-      const auto& res = chomp_.plan(p0, pre, std::span<const chomp::Obstacle>(&ob, 1), bounds, T_pre);
+      const auto& res = chomp_.plan(p0, goal, std::span<const chomp::Obstacle>(&ob, 1), bounds, T_total);
       if (res) {  // usable and clear of the (inflated) target body
         const int N = static_cast<int>(res.path.cols());
-        n_mid = s.approach_points;
-        for (int k = 0; k < n_mid; ++k) mid_[k] = res.path.col((k + 1) * (N - 1) / (n_mid + 1));
+        const int n_mid = s.approach_points;
+        arc_profile(T_total);
+        double t_prev = 0.0;
+        for (int k = 0; k < n_mid; ++k) {
+          points_[1 + k] = res.path.col((k + 1) * (N - 1) / (n_mid + 1));
+          const double t_k = time_at_fraction(static_cast<double>(k + 1) / (n_mid + 1), T_total);
+          times_[k] = std::max(t_k - t_prev, 0.05);
+          t_prev += times_[k];
+        }
+        points_[1 + n_mid] = goal;
+        times_[n_mid] = std::max(T_total - t_prev, 0.05);
+        K = n_mid + 1;
+        if (!solve_through(K, v0, a0, v_goal, a_goal)) return reject(1);
+        why = check_candidate(learner, now, tau, margin);
+        candidate_.around_target = true;
       }
     }
-    // vertices: p0, mid..., pre, goal; times proportional to arc length over T_pre, then pre_time
-    points_[0] = p0;
-    for (int k = 0; k < n_mid; ++k) points_[1 + k] = mid_[k];
-    points_[1 + n_mid] = pre;
-    points_[2 + n_mid] = goal;
-    const int K = 2 + n_mid;
-    double len = 0;
-    for (int k = 0; k < K - 1; ++k) len += (points_[k + 1] - points_[k]).norm();
-    problem_.vertices.resize(static_cast<std::size_t>(K + 1));
-    problem_.durations.resize(static_cast<std::size_t>(K));
-    for (int k = 0; k < K - 1; ++k) {
-      const double frac = len > 1e-6 ? (points_[k + 1] - points_[k]).norm() / len : 1.0 / (K - 1);
-      problem_.durations[k] = std::max(frac * T_pre, 0.05);
-    }
-    problem_.durations[K - 1] = s.pre_time;
-    for (int j = 0; j <= K; ++j) {
-      problem_.vertices[j] = traj::VertexConstraint<3>{};
-      problem_.vertices[j].fix(0, points_[j]);
-    }
-    problem_.vertices[0].fix(1, v0);
-    problem_.vertices[0].fix(2, a0);
-    problem_.vertices[K].fix(1, v_goal);
-    problem_.vertices[K].fix(2, a_goal);
-    auto info = solver_.solve(problem_, candidate_.trajectory);
-    if (!info) return reject(1);
+    if (why >= 0) return reject(why);
     const auto m = traj::trajectory_maxima(candidate_.trajectory);
-    if (!(m.speed <= s.limit_margin * s.v_max && m.acceleration <= s.limit_margin * s.a_max)) return reject(2);
-    // clearance from the predicted target body during the approach (the final rise ends at the
-    // ball, 1.45 m under the target: checked up to the pre-capture point, then the vertical gap)
-    double clearance = INFINITY;
-    const double dt = 0.05;
-    Eigen::Vector3d p, v, a;
-    for (double t = 0; t <= T_pre; t += dt) {
-      candidate_.trajectory.state(t, p, v, a);
-      if (((p - s.arena_lower).array() < -1e-6).any() || ((s.arena_upper - p).array() < -1e-6).any()) return reject(0);
-      const Eigen::Vector3d e = p - learner.predict_target(now + t).p;
-      clearance = std::min(clearance, chomp::cylinder_signed_distance(e, s.target_radius, s.target_half_height));
-    }
-    if (clearance < s.min_clearance) return reject(3);
     candidate_.t_intercept = tau;
     candidate_.ball = ball;
     candidate_.ball_velocity = vb;
@@ -310,7 +299,6 @@ class InterceptPlanner {
     candidate_.curvature = kappa;
     candidate_.peak_speed = m.speed;
     candidate_.peak_acceleration = m.acceleration;
-    candidate_.min_clearance = clearance;
     candidate_.t_start = now;
     return true;
   }
@@ -320,12 +308,80 @@ class InterceptPlanner {
     return false;
   }
 
+  // minimum snap through points_[0..K] with durations times_[0..K-1] and the boundary states
+  bool solve_through(int K, const Eigen::Vector3d& v0, const Eigen::Vector3d& a0, const Eigen::Vector3d& v1,
+                     const Eigen::Vector3d& a1) {
+    problem_.vertices.resize(static_cast<std::size_t>(K + 1));
+    problem_.durations.resize(static_cast<std::size_t>(K));
+    for (int k = 0; k < K; ++k) problem_.durations[k] = times_[k];
+    for (int j = 0; j <= K; ++j) {
+      problem_.vertices[j] = traj::VertexConstraint<3>{};
+      problem_.vertices[j].fix(0, points_[j]);
+    }
+    problem_.vertices[0].fix(1, v0);
+    problem_.vertices[0].fix(2, a0);
+    problem_.vertices[K].fix(1, v1);
+    problem_.vertices[K].fix(2, a1);
+    return static_cast<bool>(solver_.solve(problem_, candidate_.trajectory));
+  }
+
+  // -1 when the candidate trajectory is feasible, else the rejection reason: 0 arena, 2 limits,
+  // 3 clearance, 4 not from below
+  int check_candidate(const est::PathLearner& learner, double now, double tau, double margin) {
+    const InterceptSettings& s = settings_;
+    const auto m = traj::trajectory_maxima(candidate_.trajectory);
+    if (!(m.speed <= margin * s.v_max && m.acceleration <= margin * s.a_max)) return 2;
+    double clearance = INFINITY;
+    Eigen::Vector3d p, v, a;
+    const double T = tau - now;
+    for (double t = 0; t <= T + 1e-9; t += kCheckStep) {
+      candidate_.trajectory.state(t, p, v, a);
+      if (((p - s.arena_lower).array() < -1e-6).any() || ((s.arena_upper - p).array() < -1e-6).any()) return 0;
+      const Eigen::Vector3d e = p - learner.predict_target(now + t).p;
+      clearance = std::min(clearance, chomp::cylinder_signed_distance(e, s.target_radius, s.target_half_height));
+      // the last pre_time seconds: the gripper stays under the ball (it rises into the cage)
+      if (t >= T - s.pre_time && t <= T - kCheckStep &&
+          p.z() + s.gripper_offset > learner.predict_ball(now + t, s.tether, s.gravity).z() + 0.02)
+        return 4;
+    }
+    if (clearance < s.min_clearance) return 3;
+    candidate_.min_clearance = clearance;
+    return -1;
+  }
+
+  // cumulative arc length of the current candidate over [0, T] at kCheckStep
+  void arc_profile(double T) {
+    n_arc_ = 0;
+    Eigen::Vector3d prev = candidate_.trajectory.evaluate(0.0, 0);
+    arc_[n_arc_++] = 0.0;
+    for (double t = kCheckStep; t <= T + 1e-9 && n_arc_ < kMaxArc; t += kCheckStep) {
+      const Eigen::Vector3d p = candidate_.trajectory.evaluate(t, 0);
+      arc_[n_arc_] = arc_[n_arc_ - 1] + (p - prev).norm();
+      prev = p;
+      ++n_arc_;
+    }
+  }
+  double time_at_fraction(double f, double T) const {
+    const double target = f * arc_[n_arc_ - 1];
+    for (int i = 1; i < n_arc_; ++i)
+      if (arc_[i] >= target) {
+        const double w = (target - arc_[i - 1]) / std::max(arc_[i] - arc_[i - 1], 1e-12);
+        return std::min(T, (i - 1 + w) * kCheckStep);
+      }
+    return f * T;
+  }
+
+  static constexpr double kCheckStep = 0.05;
+  static constexpr int kMaxArc = 1024;
+  std::array<double, kMaxArc> arc_{};
+  int n_arc_ = 0;
+  std::array<double, kMaxSegments> times_{};
+
   InterceptSettings settings_;
-  std::array<int, 4> reasons_{};
+  std::array<int, 5> reasons_{};
   traj::BandedMinDerivativeSolver<3> solver_;
   traj::MinDerivativeProblem<3> problem_;
   chomp::PaperPlanner chomp_;
-  std::array<Eigen::Vector3d, 10> mid_{};
   std::array<Eigen::Vector3d, kMaxSegments + 1> points_{};
   InterceptPlan candidate_;
 };
@@ -373,6 +429,7 @@ class InterceptGuidance {
         return true;
       }
       ++replans_failed_;
+      last_replan_failure_ = scratch_.message;
     }
     if (planner_.plan(learner, now, p, v, a, scratch_)) {
       std::swap(plan_, scratch_);
@@ -400,6 +457,8 @@ class InterceptGuidance {
   [[nodiscard]] int plans() const { return plans_; }
   [[nodiscard]] int aborts() const { return aborts_; }
   [[nodiscard]] const char* last_abort() const { return last_abort_; }
+  [[nodiscard]] int replans_failed() const { return replans_failed_; }
+  [[nodiscard]] const Message& last_replan_failure() const { return last_replan_failure_; }
   [[nodiscard]] InterceptPlanner& planner() { return planner_; }
 
  private:
@@ -410,6 +469,7 @@ class InterceptGuidance {
   double next_replan_ = -INFINITY, retry_at_ = -INFINITY;
   int plans_ = 0, aborts_ = 0, replans_failed_ = 0;
   const char* last_abort_ = "";
+  Message last_replan_failure_;
 };
 
 }  // namespace flytrap::mission

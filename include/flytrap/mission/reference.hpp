@@ -90,7 +90,13 @@ class ReferenceGenerator {
     v += acc * dt;
     const double vn = v.norm();
     if (vn > g.max_speed) v *= g.max_speed / vn;
+    v.z() = std::clamp(v.z(), -g.max_vertical_speed, g.max_vertical_speed);
     p += 0.5 * (v0 + v) * dt;  // trapezoid: no steady lag behind a constant-velocity goal
+    // keep the reference inside the safe box (geofence minus margin, above the floor)
+    for (int i = 0; i < 3; ++i) {
+      if (p[i] < g.box_min[i]) { p[i] = g.box_min[i]; v[i] = std::max(v[i], 0.0); }
+      if (p[i] > g.box_max[i]) { p[i] = g.box_max[i]; v[i] = std::min(v[i], 0.0); }
+    }
   }
 
   std::array<ReferenceSampleM, kMaxPoints> table_{};

@@ -25,6 +25,7 @@ struct TrackFilterSettings {
   int max_rejections = 8;
   double max_age = 1.0;        ///< estimate invalid after this long without an update [s]
   double max_accel = 12.0;     ///< clamp of the acceleration state [m/s^2]
+  double accel_horizon = 0.3;  ///< coasting: constant acceleration this long, then constant velocity [s]
 };
 
 class TrackFilter {
@@ -94,8 +95,10 @@ class TrackFilter {
     TrackEstimate e;
     if (!initialised_) return e;
     const double tau = std::max(0.0, t - t_);
-    e.position = x_.segment<3>(0) + x_.segment<3>(3) * tau + 0.5 * x_.segment<3>(6) * tau * tau;
-    e.velocity = x_.segment<3>(3) + x_.segment<3>(6) * tau;
+    // the acceleration is trusted for `accel_horizon` seconds of coasting, then held at zero
+    const double ta = std::min(tau, s_.accel_horizon);
+    e.position = x_.segment<3>(0) + x_.segment<3>(3) * tau + 0.5 * x_.segment<3>(6) * ta * (2 * tau - ta);
+    e.velocity = x_.segment<3>(3) + x_.segment<3>(6) * ta;
     e.acceleration = x_.segment<3>(6);
     const Eigen::Matrix3d Pp = P_.block<3, 3>(0, 0) + tau * (P_.block<3, 3>(0, 3) + P_.block<3, 3>(3, 0)) +
                                tau * tau * P_.block<3, 3>(3, 3);
