@@ -19,7 +19,7 @@ struct ArenaConfig {
   double geofence_margin = 0.0;     ///< geofence = arena shrunk by this margin [m]
   Vec2 takeoff_pad_center{6.0, 6.0};  ///< interceptor starts landed here
   double takeoff_pad_size = 3.0;      ///< square side [m]
-  Vec2 delivery_zone_center{6.0, 34.0};
+  Vec2 delivery_zone_center{6.0, 34.0};  ///< where the caught ball is delivered [m]
   double delivery_zone_size = 10.0;   ///< 10 x 10 m
 };
 
@@ -33,7 +33,7 @@ enum class PathShape : std::uint8_t {
 /// and half-width b of the eight follow from `coverage`: 2a = coverage * arena.x,
 /// 2b cos(tilt) = coverage * arena.y, i.e. its bounding box covers `coverage` of the arena.
 struct TargetConfig {
-  PathShape shape = PathShape::Lemniscate;
+  PathShape shape = PathShape::Lemniscate;  ///< "lemniscate" or "arcs_and_lines"
   double coverage = 0.8;               ///< fraction of arena length and width covered
   double coverage_jitter = 0.03;       ///< coverage drawn uniform in +- this
   double center_altitude = 11.0;       ///< [m]
@@ -50,7 +50,7 @@ struct TargetConfig {
   double speed_jitter = 0.03;          ///< relative speed jitter amplitude (sum of 3 sines)
   double path_jitter = 0.25;           ///< lateral/vertical path jitter amplitude [m]
   double jitter_period_min = 4.0;      ///< jitter sine periods drawn in [min, max] [s]
-  double jitter_period_max = 15.0;
+  double jitter_period_max = 15.0;     ///< [s]
   double body_radius = 0.25;           ///< collision cylinder radius (F450 class: 0.45 m + props)
   double body_height = 0.30;           ///< collision cylinder height, centred on the position
 };
@@ -61,18 +61,18 @@ struct BallConfig {
   double mass = 0.06;           ///< [kg]
   double tether_length = 1.45;  ///< attachment point to ball centre [m]
   double attach_offset = 0.10;  ///< attachment point below the target's centre [m]
-  double drag_coefficient = 0.47;
+  double drag_coefficient = 0.47;  ///< sphere C_d
   double damping = 0.25;        ///< linear damping of the swing relative to the attachment [1/s]
   double preroll_time = 20.0;   ///< simulated before t = 0 so the pendulum starts settled [s]
 };
 
 struct BalloonConfig {
-  int count_min = 4;
+  int count_min = 4;               ///< fewest balloons
   int count_max = 6;               ///< count drawn uniform in [min, max] (<= kMaxBalloons)
   double diameter = 0.45;          ///< [m]
   double pole_height_min = 1.5;    ///< [m]
-  double pole_height_max = 4.0;
-  double pole_radius = 0.02;
+  double pole_height_max = 4.0;    ///< pole height drawn uniform in [min, max] [m]
+  double pole_radius = 0.02;       ///< [m]
   double min_separation = 6.0;     ///< between poles [m]
   double keepout_radius = 8.0;     ///< around the take-off pad and delivery zone centres [m]
   double border_margin = 4.0;      ///< from the arena walls [m]
@@ -104,32 +104,32 @@ struct SensorConfig {
   double accel_bias_walk = 0.005;   ///< bias random walk [m/s^2 / sqrt(s)]
   double gyro_bias_walk = 0.0003;   ///< [rad/s / sqrt(s)]
   double accel_bias_initial = 0.05; ///< initial bias, 1 sigma per axis
-  double gyro_bias_initial = 0.003;
-  double rtk_rate = 10.0;
+  double gyro_bias_initial = 0.003; ///< [rad/s]
+  double rtk_rate = 10.0;           ///< [Hz]
   double rtk_noise = 0.02;          ///< [m] per axis
   double rtk_delay = 0.10;          ///< [s]
-  double vio_rate = 50.0;
+  double vio_rate = 50.0;           ///< [Hz]
   double vio_noise = 0.05;          ///< [m/s] per axis
-  double vio_delay = 0.03;
-  double sonar_rate = 20.0;
+  double vio_delay = 0.03;          ///< [s]
+  double sonar_rate = 20.0;         ///< [Hz]
   double sonar_noise = 0.02;        ///< [m]
-  double sonar_min_range = 0.15;
-  double sonar_max_range = 6.0;
-  double sonar_delay = 0.01;
+  double sonar_min_range = 0.15;    ///< [m]; outside [min, max] the sample is invalid
+  double sonar_max_range = 6.0;     ///< [m]
+  double sonar_delay = 0.01;        ///< [s]
 };
 
 /// Zenmuse X4S class camera on a 3-axis gimbal; 84 deg horizontal FOV on the 1280 x 720 frame
 /// the detectors process (fx = 640 / tan(42 deg) = 710.8 px, square pixels).
 struct CameraConfig {
-  int width = 1280;
-  int height = 720;
-  double hfov_deg = 84.0;
+  int width = 1280;                    ///< processed frame [px]
+  int height = 720;                    ///< [px]
+  double hfov_deg = 84.0;              ///< horizontal field of view (X4S: 84 deg)
   Vec3 offset_body{0.20, 0.0, -0.12};  ///< camera centre in the body frame [m]
   double gimbal_rate_max_deg = 180.0;  ///< servo slew-rate limit per axis [deg/s]
   double gimbal_time_constant = 0.05;  ///< first-order servo response inside the rate limit [s]
-  double elevation_min_deg = -90.0;
-  double elevation_max_deg = 30.0;
-  double roll_max_deg = 30.0;
+  double elevation_min_deg = -90.0;    ///< gimbal elevation range (down to straight down)
+  double elevation_max_deg = 30.0;     ///< (up)
+  double roll_max_deg = 30.0;          ///< gimbal roll range +-
 };
 
 /// A detector model calibrated to a precision / recall / IOU table. Misses are bursty: a
@@ -140,8 +140,8 @@ struct CameraConfig {
 struct DetectorConfig {
   double rate = 22.5;           ///< processed frames per second [Hz]
   double latency = 0.045;       ///< capture to output [s]
-  double precision = 0.90;
-  double recall = 0.81;
+  double precision = 0.90;      ///< TP / (TP + FP)
+  double recall = 0.81;         ///< TP / objects in view and in range
   double mean_iou = 0.573;      ///< short-range only: mean IOU of true boxes with the truth
   double pixel_noise = 4.0;     ///< long-range only: point noise, 1 sigma [px]
   double min_range = 0.5;       ///< [m]
@@ -150,7 +150,7 @@ struct DetectorConfig {
   double burst_length = 3.0;    ///< mean length of a miss burst (bad state) [frames]
   double background_fp_rate = 0.05;  ///< false positives per frame with nothing in view
   bool detect_ball = true;      ///< short-range classes (the long-range one sees the UAV only)
-  bool detect_balloons = true;
+  bool detect_balloons = true;  ///< short-range: report balloons
 };
 
 inline DetectorConfig default_short_range_detector() { return DetectorConfig{}; }
@@ -181,7 +181,7 @@ struct GripperConfig {
   double max_capture_speed = 4.0;         ///< relative ball speed limit for a catch [m/s]
   double laser_delay = 0.02;              ///< laser report after capture [s]
   Vec3 needle_plate_center_body{0.62, 0.0, 0.0};  ///< the wide front plate [m]
-  Vec3 needle_plate_half_size{0.04, 0.35, 0.12};
+  Vec3 needle_plate_half_size{0.04, 0.35, 0.12};  ///< body-frame box half extents [m]
   bool needles_on_hull = true;            ///< needles "along all the protections": hull pops too
 };
 
@@ -191,7 +191,7 @@ enum class WindPreset : std::uint8_t { Calm, Light, Moderate, Custom };
 /// turbulence and gusts; Custom uses the fields as given. Until the wind model header
 /// (flytrap/sim/wind.hpp) is wired in, the world applies the mean plus 1-cosine gusts.
 struct WindConfig {
-  WindPreset preset = WindPreset::Calm;
+  WindPreset preset = WindPreset::Calm;  ///< "calm" | "light" | "moderate" | "custom"
   double mean_speed = 0.0;        ///< [m/s] (Custom)
   double direction_deg = 0.0;     ///< ENU heading the wind blows towards
   double turbulence_sigma = 0.0;  ///< Dryden sigma (Custom) [m/s]
@@ -204,8 +204,8 @@ struct Scenario {
   std::uint64_t seed = 1;       ///< the one seed: every random component has its sub-stream
   double duration = 900.0;      ///< trial length [s] (15 min)
   double physics_rate = 400.0;  ///< integration rate [Hz] (RK4)
-  double gravity = 9.81;
-  double air_density = 1.225;
+  double gravity = 9.81;        ///< [m/s^2]
+  double air_density = 1.225;   ///< [kg/m^3] (ball drag)
   ArenaConfig arena;
   TargetConfig target;
   BallConfig ball;
