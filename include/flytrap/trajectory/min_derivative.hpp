@@ -235,6 +235,7 @@ class BandedMinDerivativeSolver {
     W_.resize(V);
     llt_.resize(V);
     rhs_.resize(V);
+    orig_diag_.resize(V);
     x_.resize(V);
     fixedv_.resize(V);
     scale_.resize(V);
@@ -343,10 +344,14 @@ class BandedMinDerivativeSolver {
         if (j > 0) off_[j - 1].col(q).setZero();  // column q of vertex j in block (j-1, j)
       }
     }
+    for (int j = 0; j <= K; ++j) orig_diag_[j].head(m) = diag_[j].diagonal();
     // block Cholesky / Thomas: S_0 = D_0; W_j = S_j^-1 B_j; S_{j+1} = D_{j+1} - B_j^T W_j
     for (int j = 0; j <= K; ++j) {
+      // pivot test relative to the variable's own diagonal entry before elimination:
+      // invariant under any diagonal scaling of the unknowns
+      const auto d0 = orig_diag_[j].head(m);
       llt_[j].compute(diag_[j]);
-      if (llt_[j].info() != Eigen::Success || !pivots_ok(llt_[j], j))
+      if (llt_[j].info() != Eigen::Success || !pivots_ok(llt_[j], d0))
         return Result::error(Status::NumericalIssue,
                              "cost has no unique minimum at vertex %d: fix more derivatives", j);
       if (j < K) {
@@ -409,17 +414,14 @@ class BandedMinDerivativeSolver {
     }
     return J;
   }
-  template <typename L>
-  static bool pivots_ok(const L& llt, int) noexcept {
+  template <typename L, typename V>
+  static bool pivots_ok(const L& llt, const V& d0) noexcept {
     const auto& Lm = llt.matrixLLT();
-    double mx = 0.0, mn = 1e300;
     for (Eigen::Index k = 0; k < Lm.rows(); ++k) {
       const double d = Lm(k, k);
-      if (!std::isfinite(d)) return false;
-      mx = std::max(mx, d);
-      mn = std::min(mn, d);
+      if (!std::isfinite(d) || !(d * d > 1e-11 * d0(k))) return false;
     }
-    return mn > 1e-7 * mx;
+    return true;
   }
 
   MinDerivativeSettings settings_{};
@@ -427,6 +429,7 @@ class BandedMinDerivativeSolver {
   std::vector<Block> diag_, off_, W_;
   std::vector<Eigen::LLT<Block>> llt_;
   std::vector<Rhs> rhs_, x_, fixedv_;
+  std::vector<Eigen::Matrix<double, kM, 1>> orig_diag_;
   std::vector<double> scale_;
   int capacity_ = 0;
   int K_ = 0;
