@@ -1,4 +1,4 @@
-flytrap_add_test(test_planning SOURCES test_terms.cpp test_chomp.cpp LABELS unit oracle)
+flytrap_add_test(test_planning SOURCES test_terms.cpp test_chomp.cpp test_pipeline.cpp LABELS unit oracle)
 
 # Real-time: no allocation in solve (counting operator new + Eigen's runtime malloc check, which
 # needs its own executable so the EIGEN_RUNTIME_NO_MALLOC definition is the same in every TU).

@@ -110,6 +110,11 @@ struct ObstacleSet {
 
   /// Check margin and timing.
   [[nodiscard]] Result validate() const noexcept {
+    if (timing.table != nullptr)
+      for (Eigen::Index i = 0; i < timing.table_size; ++i)
+        if (!std::isfinite(timing.table[i]))
+          return Result::error(Status::InvalidInput, "timing.table[%ld] is not finite",
+                               static_cast<long>(i));
     return first_error({check_non_negative(margin, "margin"),
                         check_non_negative(margin_ratio, "margin_ratio"),
                         check_finite(timing.t0, "timing.t0"),
@@ -283,11 +288,13 @@ inline double path_clearance(const Path<3>& x, const ObstacleSet& set, int j) no
   double best = dist(0, 0.0);
   for (Eigen::Index i = 1; i < n; ++i) best = std::min(best, dist(i, 0.0));
   if (n < 2) return best;
-  const double vstep = o.velocity.norm() * set.timing.duration * ds;
+  const double speed = o.velocity.norm();
   for (Eigen::Index i = 0; i + 1 < n; ++i) {
     const double d0 = dist(i, 0.0), d1 = dist(i + 1, 0.0);
     // D is 1-Lipschitz and the relative segment has length <= |dx| + |v| dt: a lower bound.
-    const double rel_len = (x.col(i + 1) - x.col(i)).norm() + vstep;
+    const double dt = std::abs(set.timing.time_at(static_cast<double>(i + 1) * ds) -
+                               set.timing.time_at(static_cast<double>(i) * ds));
+    const double rel_len = (x.col(i + 1) - x.col(i)).norm() + speed * dt;
     if (std::min(d0, d1) - 0.5 * rel_len >= best) continue;
     // Golden-section search of the convex function tau -> D(offset(i, tau)) on [0, 1].
     constexpr double kInvPhi = 0.6180339887498949;

@@ -55,6 +55,15 @@ class PaperPlanner {
     return chomp_.solve(start, goal);
   }
 
+  /// Same, with a general path timing (e.g. a per-point time table from a previous trajectory).
+  const SolveResult& plan(const Eigen::Vector3d& start, const Eigen::Vector3d& goal,
+                          std::span<const Obstacle> obstacles, const Bounds& bounds,
+                          const PathTiming& timing) noexcept {
+    if (Result r = configure(obstacles, bounds, 0.0); !r) return chomp_.reject(r);
+    chomp_.term<CylinderObstacles>().set.timing = timing;
+    return chomp_.solve(start, goal);
+  }
+
   /// Warm-started re-plan from a previous path (N columns; its ends are start and goal).
   const SolveResult& replan(const Path<3>& initial, std::span<const Obstacle> obstacles,
                             const Bounds& bounds, double path_duration = 0.0) noexcept {

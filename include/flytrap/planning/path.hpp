@@ -43,11 +43,22 @@ double path_length(const Path<Dim>& path) noexcept {
 }
 
 /// How the path maps to time, for moving obstacles: point i is reached at
-/// t_i = t0 + s_i * duration (seconds, on the obstacles' clock; t0 = 0 is "now").
+/// t_i = t0 + s_i * duration (seconds, on the obstacles' clock; t0 = 0 is "now"), or, when a
+/// table is given, at t_i = table[i] (linear in between), e.g. the times at which a previous
+/// trajectory passed each point. The table is caller-owned memory of `table_size` entries.
 struct PathTiming {
   double t0 = 0.0;        ///< time of the start point [s]
   double duration = 0.0;  ///< time to fly the whole path [s]; 0 treats every obstacle as static
-  [[nodiscard]] constexpr double time_at(double s) const noexcept { return t0 + s * duration; }
+  const double* table = nullptr;  ///< optional per-point times (size table_size >= 2)
+  Eigen::Index table_size = 0;
+
+  [[nodiscard]] double time_at(double s) const noexcept {
+    if (table == nullptr || table_size < 2) return t0 + s * duration;
+    const double u = std::clamp(s, 0.0, 1.0) * static_cast<double>(table_size - 1);
+    const Eigen::Index i = std::min<Eigen::Index>(static_cast<Eigen::Index>(u), table_size - 2);
+    const double f = u - static_cast<double>(i);
+    return (1.0 - f) * table[i] + f * table[i + 1];
+  }
 };
 
 }  // namespace flytrap::chomp

@@ -7,3 +7,4 @@
 #include "flytrap/planning/paper_planner.hpp"
 #include "flytrap/planning/path.hpp"
 #include "flytrap/planning/smoothness.hpp"
+#include "flytrap/planning/path_to_trajectory.hpp"
