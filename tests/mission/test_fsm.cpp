@@ -63,8 +63,14 @@ TEST(EventGeneratorTest, PaperThresholds) {
   EXPECT_FALSE(b.contains(Event::BALL_DETECTED));
   b = g.push({D::ShortRange, false, true, false});
   EXPECT_TRUE(b.contains(Event::BALL_DETECTED));
-  // lost: 5 frames without uav or ball (any detector)
+  // lost: 5 frames of the tracking detector without uav or ball
   for (int i = 0; i < 4; ++i) EXPECT_FALSE(g.push({D::ShortRange, false, false, false}).contains(Event::DETECTION_LOST));
+  EXPECT_FALSE(g.push({D::LongRange, false, false, false}).contains(Event::DETECTION_LOST));
+  EXPECT_TRUE(g.push({D::ShortRange, false, false, false}).contains(Event::DETECTION_LOST));
+  // while following at long range, empty short-range frames do not count
+  g.set_tracking(D::LongRange);
+  for (int i = 0; i < 10; ++i) EXPECT_FALSE(g.push({D::ShortRange, false, false, false}).contains(Event::DETECTION_LOST));
+  for (int i = 0; i < 4; ++i) EXPECT_FALSE(g.push({D::LongRange, false, false, false}).contains(Event::DETECTION_LOST));
   EXPECT_TRUE(g.push({D::LongRange, false, false, false}).contains(Event::DETECTION_LOST));
 }
 

@@ -178,8 +178,11 @@ struct EventBatch {
   }
 };
 
-/// Turns detector frames into FSM events with the k-of-n counters. DETECTION_LOST counts frames
-/// of either detector without the target UAV (or the ball) being seen.
+/// Turns detector frames into FSM events with the k-of-n counters. DETECTION_LOST counts the
+/// frames of the detector that is tracking (`set_tracking`: the long-range one while following at
+/// long range, the short-range one otherwise) without the target UAV (or the ball) being seen:
+/// the short-range detector cannot see a target 40 m away, so its empty frames must not end a
+/// long-range follow.
 class EventGenerator {
  public:
   explicit EventGenerator(const EventSettings& s = {}) noexcept
@@ -188,35 +191,52 @@ class EventGenerator {
         short_(s.short_range_k, s.short_range_n),
         ball_(s.ball_k, s.ball_n),
         balloon_(s.balloon_k, s.balloon_n),
-        lost_(s.lost_frames),
+        lost_long_(s.lost_frames),
+        lost_short_(s.lost_frames),
         balloon_lost_(s.lost_frames) {}
+
+  /// Which detector's empty frames raise DETECTION_LOST.
+  void set_tracking(FrameResult::Detector d) noexcept {
+    if (d != tracking_) {
+      tracking_ = d;
+      lost_long_.reset();
+      lost_short_.reset();
+    }
+  }
+  [[nodiscard]] FrameResult::Detector tracking() const noexcept { return tracking_; }
 
   /// One processed frame -> the events it raises.
   EventBatch push(const FrameResult& f) noexcept {
     EventBatch out;
     const bool seen = f.uav || f.ball;
+    bool lost = false;
     if (f.detector == FrameResult::Detector::LongRange) {
       if (long_.push(f.uav)) out.add(Event::LONG_RANGE_UAV_DETECTED);
+      lost = lost_long_.push(seen) && tracking_ == FrameResult::Detector::LongRange;
     } else {
+      lost = lost_short_.push(seen) && tracking_ == FrameResult::Detector::ShortRange;
       if (short_.push(f.uav || f.ball)) out.add(Event::SHORT_RANGE_UAV_DETECTED);
       if (ball_.push(f.ball)) out.add(Event::BALL_DETECTED);
       if (balloon_.push(f.balloon)) out.add(Event::BALLOON_DETECTED);
       if (balloon_lost_.push(f.balloon)) out.add(Event::BALLOON_LOST);
     }
-    if (lost_.push(seen)) out.add(Event::DETECTION_LOST);
+    if (lost) out.add(Event::DETECTION_LOST);
     return out;
   }
   /// Level queries (used by guards).
   [[nodiscard]] bool long_range_locked() const noexcept { return long_.satisfied(); }
   [[nodiscard]] bool short_range_locked() const noexcept { return short_.satisfied(); }
   [[nodiscard]] bool ball_locked() const noexcept { return ball_.satisfied(); }
-  [[nodiscard]] bool target_lost() const noexcept { return lost_.lost(); }
+  [[nodiscard]] bool target_lost() const noexcept {
+    return tracking_ == FrameResult::Detector::LongRange ? lost_long_.lost() : lost_short_.lost();
+  }
   void reset() noexcept {
     long_.reset();
     short_.reset();
     ball_.reset();
     balloon_.reset();
-    lost_.reset();
+    lost_long_.reset();
+    lost_short_.reset();
     balloon_lost_.reset();
   }
   [[nodiscard]] const EventSettings& settings() const noexcept { return settings_; }
@@ -224,7 +244,8 @@ class EventGenerator {
  private:
   EventSettings settings_;
   KOfNCounter long_, short_, ball_, balloon_;
-  MissCounter lost_, balloon_lost_;
+  MissCounter lost_long_, lost_short_, balloon_lost_;
+  FrameResult::Detector tracking_ = FrameResult::Detector::ShortRange;
 };
 
 }  // namespace flytrap::mission

@@ -339,6 +339,8 @@ class Guidance {
     g.position.z() = s_.follow_altitude;
     g.yaw = std::atan2(d.y(), d.x());
     g.max_speed = state_speed(s_, 4.0);
+    // "at high speed": the 5 m point moves with the vehicle towards the detection
+    if (n > s_.long_range_step) g.velocity = (d / n) * g.max_speed;
     g.max_accel = s_.ref_accel_fast;
     g.stiffness = 1.0;
     g.control = ControlProfile::Normal;

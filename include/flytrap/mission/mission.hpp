@@ -28,6 +28,7 @@
 #include "flytrap/core/rotation.hpp"
 #include "flytrap/core/status.hpp"
 #include "flytrap/core/time.hpp"
+#include "flytrap/control/nmpc_controller.hpp"
 #include "flytrap/estimation/state_estimator.hpp"
 #include "flytrap/mission/detail/detection_ranging.hpp"
 #include "flytrap/mission/detail/position_controller.hpp"
@@ -41,15 +42,24 @@
 
 namespace flytrap::mission {
 
+/// Which controller flies the reference.
+enum class ControllerKind : std::uint8_t {
+  Nmpc,  ///< flytrap::nmpc::NmpcController (RTI NMPC + disturbance EKF + yaw P), the paper's
+  Pid,   ///< the cascaded PD adapter (mission/detail/position_controller.hpp), for comparison
+};
+
 struct MissionSettings {
   Task task = Task::Ball;
+  ControllerKind controller = ControllerKind::Nmpc;
   double control_rate = 100.0;        ///< NMPC / controller rate [Hz]
   double replan_rate = 20.0;          ///< guidance + reference horizon rate [Hz]
-  double horizon = 2.0;               ///< reference horizon [s]
+  double horizon = 2.2;               ///< reference horizon [s] (>= the NMPC's N dt)
   double ball_time_limit = -1.0;      ///< ball task time [s] (<0: whole trial, minus landing reserve)
   double landing_reserve = 40.0;      ///< time kept for delivering and landing [s]
   double takeoff_altitude_tolerance = 0.5;
   double geofence_margin = 2.0;       ///< the reference keeps this far inside the geofence [m]
+  double target_keepout = 1.0;        ///< horizontal margin around the target's body [m]
+  double target_keepout_below = 1.3;  ///< ... inside which the CoM stays this far below it [m]
   GuidanceSettings guidance;
   SearchSettings search;
   EventSettings events;
@@ -150,6 +160,21 @@ inline sim::GimbalCommand point_gimbal_at(const Eigen::Vector3d& cam, const Eige
   return g;
 }
 
+/// The smooth reference seen by the NMPC (a flytrap::nmpc::ReferenceTrajectory).
+struct NmpcReference {
+  const ReferenceGenerator* gen = nullptr;
+  [[nodiscard]] nmpc::ReferenceSample sample(double t) const noexcept {
+    const ReferenceSampleM m = gen->sample(t);
+    nmpc::ReferenceSample s;
+    s.p = m.p;
+    s.v = m.v;
+    s.a = m.a;
+    s.yaw = m.yaw;
+    s.has_yaw = m.has_yaw;
+    return s;
+  }
+};
+
 class MissionRunner {
  public:
   MissionRunner() = default;
@@ -187,6 +212,19 @@ class MissionRunner {
     pc.drag_linear = sc.interceptor.drag_linear;
     pc.drag_quadratic = sc.interceptor.drag_quadratic;
     controller_ = detail::PositionController(pc);
+    nmpc::NmpcControllerSettings ns;
+    ns.vehicle = nmpc::QuadrotorParams::matrice210();
+    ns.vehicle.mass = sc.interceptor.mass;
+    ns.vehicle.gravity = sc.gravity;
+    ns.vehicle.thrust_max = sc.interceptor.thrust_to_weight * sc.gravity;
+    ns.vehicle.tilt_max = sc.interceptor.max_tilt_deg * M_PI / 180.0;
+    // the sim's attitude loop (2nd order wn, zeta, plus a transport delay) as a first-order lag
+    const double tau = 2.0 * sc.interceptor.attitude_damping / sc.interceptor.attitude_natural_freq +
+                       sc.interceptor.attitude_delay;
+    ns.vehicle.tau_roll = ns.vehicle.tau_pitch = std::max(0.05, tau);
+    ns.control_period = dt_;
+    if (Result r = ns.validate(); !r) return r;
+    nmpc_ = std::make_unique<nmpc::NmpcController>(ns);
     // the calibrated box-size noise of the short-range detector: log-size sigma per side s,
     // geometric mean of two sides -> s / sqrt(2)
     ms_.ranging.rel_range_sigma = std::max(0.05, world_.short_range_detector().box_sigma() / std::sqrt(2.0));
@@ -471,6 +509,8 @@ class MissionRunner {
   void on_state_entry() {
     state_entry_s_ = world_.time();
     const State s = fsm_.state();
+    events_.set_tracking(s == State::FOLLOW_LONG_RANGE ? FrameResult::Detector::LongRange
+                                                       : FrameResult::Detector::ShortRange);
     if (s == State::CATCH_BALL) {
       GuidanceInput in = guidance_input(world_.time());
       guidance_->strategy().begin(in, guidance_->settings(), plan_);
@@ -587,6 +627,12 @@ class MissionRunner {
     g.box_min = Eigen::Vector3d(m, m, s == State::LAND ? -1.0 : ms_.guidance.min_altitude);
     g.box_max = Eigen::Vector3d(sc_.arena.size.x() - m, sc_.arena.size.y() - m, sc_.arena.size.z() - m);
     if (s == State::START_STATE || s == State::TAKE_OFF) g.box_min.z() = -1.0;
+    // keep-out of the target's body: near it (horizontally), stay well below it
+    if (in.target.valid && !world_.ball_caught()) {
+      const double near = sc_.interceptor.hull_radius + sc_.target.body_radius + ms_.target_keepout;
+      if ((in.target.position - own_p_).head<2>().norm() < near + 1.0)
+        g.box_max.z() = std::min(g.box_max.z(), in.target.position.z() - ms_.target_keepout_below);
+    }
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;
     if (s == State::SEARCH) search_clock_ += replan_every_ * dt_;
@@ -597,8 +643,25 @@ class MissionRunner {
     reference_.update(t, dt_, goal_, ms_.horizon, 0.05);
     const ReferenceSampleM r = reference_.sample(t);
     Stopwatch sw;
-    const detail::AttitudeSetpoint u =
-        controller_.update(dt_, own_p_, own_v_, own_yaw_, r.p, r.v, r.a, r.yaw, goal_.control);
+    detail::AttitudeSetpoint u;
+    if (ms_.controller == ControllerKind::Nmpc) {
+      nmpc_->set_weights(goal_.control == ControlProfile::Aggressive ? nmpc::WeightPreset::Aggressive
+                                                                     : nmpc::WeightPreset::Gentle);
+      nmpc::Odometry z;
+      z.t = t;
+      z.p = own_p_;
+      z.v = own_v_;
+      z.rpy = euler_from_rotation(own_R_);
+      const nmpc::NmpcOutput& o = nmpc_->step(z, NmpcReference{&reference_}, t);
+      if (o.safe_command || !usable(o.status)) ++result_.controller_failures;
+      u.roll = o.command.roll;
+      u.pitch = o.command.pitch;
+      u.yaw_rate = o.command.yaw_rate;
+      u.thrust = o.command.thrust;
+      if (world_.ball_caught()) u.thrust *= (sc_.interceptor.mass + sc_.ball.mass) / sc_.interceptor.mass;
+    } else {
+      u = controller_.update(dt_, own_p_, own_v_, own_yaw_, r.p, r.v, r.a, r.yaw, goal_.control);
+    }
     const double us = sw.elapsed_us();
     solve_times_.push_back(static_cast<float>(us));
     ++result_.controller_calls;
@@ -731,6 +794,7 @@ class MissionRunner {
   EventGenerator events_;
   detail::TrackFilter target_, ball_;
   detail::PositionController controller_;
+  std::unique_ptr<nmpc::NmpcController> nmpc_;
   std::unique_ptr<est::StateEstimator> estimator_;
   ReferenceGenerator reference_;
   CatchPlan plan_;

@@ -74,6 +74,7 @@ struct InterceptSettings {
   Eigen::Vector3d arena_upper = Eigen::Vector3d(100, 40, 19.0);
   bool use_chomp = true;         ///< plan the approach with CHOMP around the predicted target
   int approach_points = 4;       ///< interior points taken from the CHOMP path
+  double encounter_window = 1.0; ///< ... spread over +- this around the closest approach (s)
   double gravity = 9.8066;
 
   [[nodiscard]] Result validate() const {
@@ -126,6 +127,7 @@ class InterceptPlanner {
     problem_.vertices.reserve(kMaxSegments + 1);
     problem_.durations.reserve(kMaxSegments);
     candidate_.trajectory.reserve(kMaxSegments);
+    chomp_path_.resize(3, chomp_.settings().chomp.num_points);
   }
 
   [[nodiscard]] const InterceptSettings& settings() const { return settings_; }
@@ -262,25 +264,37 @@ class InterceptPlanner {
     // 2. blocked by the target's body: CHOMP around its predicted cylinder, then the polynomial
     //    through a few of its points, timed by the direct approach's arc-length profile
     if (why == 3 && s.use_chomp && s.approach_points > 0) {
-      chomp::Obstacle ob;  // constant-velocity approximation of the target over the approach
-      ob.velocity = (learner.predict_target(tau).p - learner.predict_target(now).p) / std::max(T_total, 1e-3);
-      ob.center = learner.predict_target(now).p;
+      // the target as a moving cylinder, linearized where the direct approach came closest
+      // (position(t) = center + velocity t matches the prediction at that time)
+      chomp::Obstacle ob;
+      const auto enc = learner.predict_target(now + t_closest_);
+      ob.velocity = enc.v;
+      ob.center = enc.p - enc.v * t_closest_;
       ob.radius = s.target_radius;
       ob.half_height = s.target_half_height;
       chomp::Bounds bounds;
       bounds.lower = s.arena_lower;
       bounds.upper = s.arena_upper;
-      const auto& res = chomp_.plan(p0, goal, std::span<const chomp::Obstacle>(&ob, 1), bounds, T_total);
+      // warm start CHOMP from the direct approach sampled uniformly in TIME, so path point i is
+      // reached at i / (N - 1) * T both in CHOMP's moving-obstacle model and in the polynomial
+      const int N = static_cast<int>(chomp_path_.cols());
+      for (int i = 0; i < N; ++i) chomp_path_.col(i) = candidate_.trajectory.evaluate(T_total * i / (N - 1), 0);
+      const auto& res = chomp_.replan(chomp_path_, std::span<const chomp::Obstacle>(&ob, 1), bounds, T_total);
       if (res) {  // usable and clear of the (inflated) target body
-        const int N = static_cast<int>(res.path.cols());
-        const int n_mid = s.approach_points;
-        arc_profile(T_total);
+        // waypoints from the CHOMP path around the encounter (where it departs from the direct
+        // approach), spread over +-encounter_window, in time order
+        int n_mid = 0;
         double t_prev = 0.0;
-        for (int k = 0; k < n_mid; ++k) {
-          points_[1 + k] = res.path.col((k + 1) * (N - 1) / (n_mid + 1));
-          const double t_k = time_at_fraction(static_cast<double>(k + 1) / (n_mid + 1), T_total);
-          times_[k] = std::max(t_k - t_prev, 0.05);
-          t_prev += times_[k];
+        for (int k = 0; k < s.approach_points; ++k) {
+          const double f = s.approach_points == 1 ? 0.0 : -1.0 + 2.0 * k / (s.approach_points - 1);
+          const double t_k = std::clamp(t_closest_ + f * s.encounter_window, 0.1 * T_total, T_total - s.pre_time);
+          const int i = static_cast<int>(std::lround(t_k / T_total * (N - 1)));
+          const double t_i = T_total * i / (N - 1);
+          if (i <= 0 || i >= N - 1 || t_i - t_prev < 0.1) continue;
+          points_[1 + n_mid] = res.path.col(i);
+          times_[n_mid] = t_i - t_prev;
+          t_prev = t_i;
+          ++n_mid;
         }
         points_[1 + n_mid] = goal;
         times_[n_mid] = std::max(T_total - t_prev, 0.05);
@@ -338,7 +352,11 @@ class InterceptPlanner {
       candidate_.trajectory.state(t, p, v, a);
       if (((p - s.arena_lower).array() < -1e-6).any() || ((s.arena_upper - p).array() < -1e-6).any()) return 0;
       const Eigen::Vector3d e = p - learner.predict_target(now + t).p;
-      clearance = std::min(clearance, chomp::cylinder_signed_distance(e, s.target_radius, s.target_half_height));
+      const double c = chomp::cylinder_signed_distance(e, s.target_radius, s.target_half_height);
+      if (c < clearance) {
+        clearance = c;
+        t_closest_ = t;
+      }
       // the last pre_time seconds: the gripper stays under the ball (it rises into the cage)
       if (t >= T - s.pre_time && t <= T - kCheckStep &&
           p.z() + s.gripper_offset > learner.predict_ball(now + t, s.tether, s.gravity).z() + 0.02)
@@ -349,32 +367,8 @@ class InterceptPlanner {
     return -1;
   }
 
-  // cumulative arc length of the current candidate over [0, T] at kCheckStep
-  void arc_profile(double T) {
-    n_arc_ = 0;
-    Eigen::Vector3d prev = candidate_.trajectory.evaluate(0.0, 0);
-    arc_[n_arc_++] = 0.0;
-    for (double t = kCheckStep; t <= T + 1e-9 && n_arc_ < kMaxArc; t += kCheckStep) {
-      const Eigen::Vector3d p = candidate_.trajectory.evaluate(t, 0);
-      arc_[n_arc_] = arc_[n_arc_ - 1] + (p - prev).norm();
-      prev = p;
-      ++n_arc_;
-    }
-  }
-  double time_at_fraction(double f, double T) const {
-    const double target = f * arc_[n_arc_ - 1];
-    for (int i = 1; i < n_arc_; ++i)
-      if (arc_[i] >= target) {
-        const double w = (target - arc_[i - 1]) / std::max(arc_[i] - arc_[i - 1], 1e-12);
-        return std::min(T, (i - 1 + w) * kCheckStep);
-      }
-    return f * T;
-  }
-
   static constexpr double kCheckStep = 0.05;
-  static constexpr int kMaxArc = 1024;
-  std::array<double, kMaxArc> arc_{};
-  int n_arc_ = 0;
+  double t_closest_ = 0.0;  // time of the closest approach to the target in the last check
   std::array<double, kMaxSegments> times_{};
 
   InterceptSettings settings_;
@@ -382,6 +376,7 @@ class InterceptPlanner {
   traj::BandedMinDerivativeSolver<3> solver_;
   traj::MinDerivativeProblem<3> problem_;
   chomp::PaperPlanner chomp_;
+  chomp::Path<3> chomp_path_;
   std::array<Eigen::Vector3d, kMaxSegments + 1> points_{};
   InterceptPlan candidate_;
 };

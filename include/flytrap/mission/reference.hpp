@@ -91,6 +91,12 @@ class ReferenceGenerator {
     const double vn = v.norm();
     if (vn > g.max_speed) v *= g.max_speed / vn;
     v.z() = std::clamp(v.z(), -g.max_vertical_speed, g.max_vertical_speed);
+    // brake before the box faces: |v towards a face| <= sqrt(2 a_b d)
+    const double ab = 0.4 * g.max_accel;
+    for (int i = 0; i < 3; ++i) {
+      const double dlo = std::max(p[i] - g.box_min[i], 0.0), dhi = std::max(g.box_max[i] - p[i], 0.0);
+      v[i] = std::clamp(v[i], -std::sqrt(2 * ab * dlo), std::sqrt(2 * ab * dhi));
+    }
     p += 0.5 * (v0 + v) * dt;  // trapezoid: no steady lag behind a constant-velocity goal
     // keep the reference inside the safe box (geofence minus margin, above the floor)
     for (int i = 0; i < 3; ++i) {

@@ -6,7 +6,8 @@
 //   Q = q [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^3/6, dt^2/2, dt]] (x) I.
 // Measurement: position z = H x + n, n ~ N(0, R) with a full 3x3 R (a ranged detection is
 // precise across the ray and poor along it). Gating: NIS = y^T S^-1 y > gate rejects (false
-// positives); after `max_rejections` consecutive rejections the filter restarts.
+// positives, which never restart a live track); a track not updated for `max_age` restarts at
+// the next measurement.
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
@@ -22,7 +23,6 @@ struct TrackFilterSettings {
   double initial_velocity_sigma = 4.0;
   double initial_accel_sigma = 3.0;
   double gate = 16.0;          ///< chi-square, 3 dof (~0.999)
-  int max_rejections = 8;
   double max_age = 1.0;        ///< estimate invalid after this long without an update [s]
   double max_accel = 12.0;     ///< clamp of the acceleration state [m/s^2]
   double accel_horizon = 0.3;  ///< coasting: constant acceleration this long, then constant velocity [s]
@@ -64,7 +64,7 @@ class TrackFilter {
   /// Position measurement taken at time t with covariance R. Returns false when rejected.
   bool update(double t, const Eigen::Vector3d& z, const Eigen::Matrix3d& R) {
     if (!z.allFinite() || !R.allFinite()) return false;
-    if (!initialised_) {
+    if (!initialised_ || t - last_update_ > s_.max_age) {  // no track (or lost): start one
       start(t, z, R);
       return true;
     }
@@ -74,8 +74,8 @@ class TrackFilter {
     const Eigen::LLT<Eigen::Matrix3d> llt(S);
     if (llt.info() != Eigen::Success) return false;
     const double nis = y.dot(llt.solve(y));
-    if (nis > s_.gate) {
-      if (++rejections_ >= s_.max_rejections) start(t, z, R);
+    if (nis > s_.gate) {  // outlier (false positive, other object): the track keeps coasting
+      ++rejections_;
       return false;
     }
     rejections_ = 0;
