@@ -33,6 +33,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
@@ -113,11 +114,17 @@ inline PositionEstimate fuse(const PositionEstimate& a, const PositionEstimate& 
   if (!a) return b;
   if (!b) return a;
   PositionEstimate o;
-  Eigen::Matrix3d S = a.covariance + b.covariance - Pab - Pab.transpose();
-  S.diagonal().array() += 1e-12 * (a.covariance.trace() + b.covariance.trace()) + 1e-300;
-  const Eigen::LDLT<Eigen::Matrix3d> ldlt(S);
+  // S = cov(x_b - x_a). Directions where the two estimates (almost) coincide to first order carry
+  // no extra information: a pseudo-inverse ignores them instead of amplifying round-off.
+  const Eigen::Matrix3d S = a.covariance + b.covariance - Pab - Pab.transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(S);
+  const double floor = 1e-3 * std::fmax(a.covariance.trace(), b.covariance.trace());
+  Eigen::Vector3d inv = Eigen::Vector3d::Zero();
+  for (int i = 0; i < 3; ++i)
+    if (es.eigenvalues()[i] > floor) inv[i] = 1.0 / es.eigenvalues()[i];
+  const Eigen::Matrix3d Sinv = es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose();
   const Eigen::Matrix3d C = a.covariance - Pab;
-  const Eigen::Matrix3d K = ldlt.solve(C.transpose()).transpose();
+  const Eigen::Matrix3d K = C * Sinv;
   o.position = a.position + K * (b.position - a.position);
   o.covariance = a.covariance - K * C.transpose();
   o.covariance = 0.5 * (o.covariance + o.covariance.transpose()).eval();
