@@ -11,6 +11,7 @@
 #include "flytrap/core/rotation.hpp"
 #include "flytrap/estimation/path_learning.hpp"
 #include "support/alloc_guard.hpp"
+#include "support/lemniscate_track.hpp"
 
 using flytrap::Stamp;
 using flytrap::est::Lemniscate;
@@ -20,55 +21,13 @@ using flytrap::est::PathLearnerSettings;
 namespace {
 
 Lemniscate truth_curve(double tilt_deg, double yaw_deg, double a, double b) {
-  Lemniscate c;
-  const Eigen::Matrix3d R = flytrap::rotation_from_euler(tilt_deg * std::numbers::pi / 180, 0.0,
-                                                         yaw_deg * std::numbers::pi / 180);
-  c.center = Eigen::Vector3d(50, 20, 12);
-  c.e1 = R.col(0);
-  c.e2 = R.col(1);
-  c.theta = 0.0;
-  c.a = a;
-  c.b = b;
-  return c;
+  return flytrap::test::tilted_lemniscate(tilt_deg, yaw_deg, a, b);
 }
 
-// A target flying the curve at constant speed along the arc (independent integration of
-// dt/dtau = v / |dP/dt| with 10 substeps per sample), sampled at `rate` with Gaussian noise and
-// a fraction of gross outliers.
-struct Track {
-  std::vector<double> tau;
-  std::vector<Eigen::Vector3d> truth, measured;
-  std::vector<Eigen::Vector3d> truth_velocity;
-};
-
+using flytrap::test::Track;
 Track simulate(const Lemniscate& c, double speed, double duration, double rate, double noise,
                double outlier_fraction, unsigned seed, double t0 = 0.3, double jitter = 0.0) {
-  Track tr;
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> n01(0.0, 1.0);
-  std::uniform_real_distribution<double> u01(0.0, 1.0);
-  double t = t0;
-  const double dtau = 1.0 / rate;
-  const int sub = 10;
-  for (double tau = 0.0; tau < duration; tau += dtau) {
-    Eigen::Vector3d dP;
-    const Eigen::Vector3d p = c.point(t, &dP);
-    const double v = speed * (1.0 + jitter * std::sin(0.7 * tau));
-    tr.tau.push_back(tau);
-    tr.truth.push_back(p);
-    tr.truth_velocity.push_back(v * dP.normalized());
-    Eigen::Vector3d m = p + noise * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
-    if (u01(rng) < outlier_fraction) m += 3.0 * Eigen::Vector3d(n01(rng), n01(rng), n01(rng));
-    tr.measured.push_back(m);
-    for (int k = 0; k < sub; ++k) {  // RK2 on dt/dtau
-      Eigen::Vector3d d1, d2;
-      (void)c.point(t, &d1);
-      const double k1 = v / d1.norm();
-      (void)c.point(t + 0.5 * k1 * dtau / sub, &d2);
-      t += v / d2.norm() * dtau / sub;
-    }
-  }
-  return tr;
+  return flytrap::test::simulate_track(c, speed, duration, rate, noise, outlier_fraction, seed, t0, jitter);
 }
 
 double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {

@@ -1,0 +1,203 @@
+// Predictive interception: the planner picks a reachable intercept on a straight crossing of the
+// learned figure eight, arrives exactly with the capture velocity from below, respects the
+// limits and the target's body, and the guidance keeps (or aborts) its commitment as it should.
+#include <gtest/gtest.h>
+
+#include <memory>
+
+#include "flytrap/mission/predictive_intercept.hpp"
+#include "support/alloc_guard.hpp"
+#include "support/lemniscate_track.hpp"
+
+using flytrap::Stamp;
+using flytrap::Status;
+using flytrap::est::PathLearner;
+using flytrap::mission::InterceptGuidance;
+using flytrap::mission::InterceptPlan;
+using flytrap::mission::InterceptPlanner;
+using flytrap::mission::InterceptSettings;
+
+namespace {
+
+struct Scene {
+  flytrap::est::Lemniscate curve = flytrap::test::tilted_lemniscate(8, 10, 35, 35, Eigen::Vector3d(50, 20, 11));
+  flytrap::test::Track track;
+  std::unique_ptr<PathLearner> learner = std::make_unique<PathLearner>();
+  size_t cursor = 0;
+  explicit Scene(double speed, double learn_s = 40.0) {
+    track = flytrap::test::simulate_track(curve, speed, learn_s + 40.0, 15.0, 0.15, 0.02, 21);
+    feed_until(learn_s);
+  }
+  void feed_until(double tau) {
+    for (; cursor < track.tau.size() && track.tau[cursor] <= tau; ++cursor)
+      learner->add(Stamp(track.tau[cursor]), track.measured[cursor]);
+    learner->fit();
+  }
+  // true ball position at tau (quasi-static, truth acceleration), by nearest sample
+  Eigen::Vector3d true_ball(double tau) const {
+    const size_t j = static_cast<size_t>(std::lround(tau * 15.0));
+    flytrap::est::PathPrediction t;
+    t.p = track.truth[j];
+    t.a = track.truth_acceleration[j];
+    return PathLearner::ball_below(t, 1.45);
+  }
+};
+
+}  // namespace
+
+TEST(InterceptPlanner, PlansAReachableInterceptOnAStraightCrossing) {
+  Scene scene(8.0);
+  ASSERT_TRUE(scene.learner->last_fit().accepted);
+  InterceptSettings st;
+  InterceptPlanner planner(st);
+  InterceptPlan plan;
+  InterceptPlanner::reserve(plan);
+  const double now = scene.track.tau[scene.cursor - 1];
+  const Eigen::Vector3d p0(50, 5, 4), v0 = Eigen::Vector3d::Zero(), a0 = Eigen::Vector3d::Zero();
+  ASSERT_TRUE(planner.plan(*scene.learner, now, p0, v0, a0, plan)) << plan.message.c_str();
+  EXPECT_EQ(plan.status, Status::Ok);
+  EXPECT_GE(plan.t_intercept - now, st.t_min - 1e-9);
+  EXPECT_LE(plan.t_intercept - now, st.t_max + 1e-9);
+  EXPECT_LE(plan.curvature, st.max_curvature);
+  // exact boundary states
+  Eigen::Vector3d p, v, a;
+  plan.reference(now, p, v, a);
+  EXPECT_LT((p - p0).norm(), 1e-6);
+  EXPECT_LT((v - v0).norm(), 1e-6);
+  plan.reference(plan.t_intercept, p, v, a);
+  EXPECT_LT((p - plan.goal).norm(), 1e-6);
+  EXPECT_LT((v - (plan.ball_velocity + st.rise_speed * Eigen::Vector3d::UnitZ())).norm(), 1e-6);
+  // the gripper (gripper_offset above the CoM) meets the ball where the truth puts it
+  const Eigen::Vector3d gripper = plan.goal + st.gripper_offset * Eigen::Vector3d::UnitZ();
+  EXPECT_LT((gripper - scene.true_ball(plan.t_intercept)).norm(), 0.5);
+  // the ball rises into the cage from below: just before capture the CoM is under the ball
+  plan.reference(plan.t_intercept - 0.5 * st.pre_time, p, v, a);
+  EXPECT_LT(p.z() + st.gripper_offset, scene.true_ball(plan.t_intercept - 0.5 * st.pre_time).z());
+  // limits and clearance
+  const auto m = flytrap::traj::trajectory_maxima(plan.trajectory);
+  EXPECT_LE(m.speed, st.limit_margin * st.v_max + 1e-9);
+  EXPECT_LE(m.acceleration, st.limit_margin * st.a_max + 1e-9);
+  EXPECT_GE(plan.min_clearance, st.min_clearance);
+  // relative speed at capture: the rise speed
+  plan.reference(plan.t_intercept, p, v, a);
+  EXPECT_NEAR((v - plan.ball_velocity).norm(), st.rise_speed, 1e-6);
+}
+
+TEST(InterceptPlanner, InfeasibleAndNotReadyAreReported) {
+  Scene scene(8.0);
+  InterceptSettings st;
+  st.a_max = 0.3;  // cannot reach anything in 14 s from a standstill far away
+  InterceptPlanner planner(st);
+  InterceptPlan plan;
+  const double now = scene.track.tau[scene.cursor - 1];
+  const Eigen::Vector3d p0(5, 35, 3);
+  const auto r = planner.plan(*scene.learner, now, p0, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), plan);
+  EXPECT_EQ(r.status, Status::Infeasible);
+  EXPECT_EQ(plan.status, Status::Infeasible);
+  EXPECT_NE(plan.message.view().find("no reachable intercept"), std::string_view::npos);
+
+  auto fresh = std::make_unique<PathLearner>();
+  InterceptPlanner ok;
+  EXPECT_EQ(ok.plan(*fresh, now, p0, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), plan).status, Status::NotReady);
+  EXPECT_EQ(ok.plan(*scene.learner, now, Eigen::Vector3d(NAN, 0, 0), Eigen::Vector3d::Zero(),
+                    Eigen::Vector3d::Zero(), plan).status,
+            Status::InvalidInput);
+  InterceptSettings bad;
+  bad.t_min = 0.5;  // below pre_time
+  EXPECT_FALSE(bad.validate());
+}
+
+TEST(InterceptGuidance, KeepsItsCommitmentAndMeetsTheBall) {
+  // The interceptor flies the plan perfectly (state taken from the reference); detections keep
+  // arriving and the learner keeps refitting; the guidance re-plans at 2 Hz on the committed
+  // intercept time and the vehicle ends where the true ball is.
+  Scene scene(8.0);
+  InterceptGuidance guidance;
+  double now = scene.track.tau[scene.cursor - 1];
+  Eigen::Vector3d p(50, 5, 4), v = Eigen::Vector3d::Zero(), a = Eigen::Vector3d::Zero();
+  ASSERT_TRUE(guidance.update(*scene.learner, now, p, v, a));
+  const double t_capture = guidance.plan().t_intercept;
+  int updates = 0;
+  while (now < t_capture - 0.01) {
+    now += 0.1;
+    if (std::fmod(now, 0.5) < 0.1) scene.feed_until(now);
+    guidance.plan().reference(now, p, v, a);
+    ASSERT_TRUE(guidance.update(*scene.learner, now, p, v, a)) << guidance.last_abort();
+    ++updates;
+  }
+  EXPECT_GT(updates, 10);
+  EXPECT_EQ(guidance.plans(), 1) << guidance.last_replan_failure().c_str();  // one commitment, never replaced
+  EXPECT_EQ(guidance.aborts(), 0);
+  EXPECT_DOUBLE_EQ(guidance.plan().t_intercept, t_capture);
+  guidance.plan().reference(t_capture, p, v, a);
+  const Eigen::Vector3d gripper = p + guidance.planner().settings().gripper_offset * Eigen::Vector3d::UnitZ();
+  EXPECT_LT((gripper - scene.true_ball(t_capture)).norm(), 0.4);
+}
+
+TEST(InterceptGuidance, AbortsWhenTheFitIsLostAndRetriesLater) {
+  Scene scene(8.0);
+  InterceptGuidance guidance;
+  const double now = scene.track.tau[scene.cursor - 1];
+  const Eigen::Vector3d p(50, 5, 4), z = Eigen::Vector3d::Zero();
+  ASSERT_TRUE(guidance.update(*scene.learner, now, p, z, z));
+  // the track degrades: gross outliers everywhere, the fit gets rejected
+  for (int i = 1; i <= 400; ++i)
+    scene.learner->add(Stamp(now + 0.01 * i), Eigen::Vector3d(50 + 30 * std::sin(i), 20 + 15 * std::cos(3 * i), 11));
+  scene.learner->fit();
+  ASSERT_FALSE(scene.learner->last_fit().accepted);
+  EXPECT_FALSE(guidance.update(*scene.learner, now + 4.1, p, z, z));
+  EXPECT_EQ(guidance.phase(), InterceptGuidance::Phase::Aborted);
+  EXPECT_EQ(guidance.aborts(), 1);
+  EXPECT_STREQ(guidance.last_abort(), "path fit rejected");
+  EXPECT_FALSE(guidance.update(*scene.learner, now + 4.5, p, z, z));  // inside the retry delay
+}
+
+TEST(InterceptPlanner, PlanAllocatesNothing) {
+  Scene scene(6.0);
+  InterceptPlanner planner;
+  InterceptPlan plan;
+  InterceptPlanner::reserve(plan);
+  const double now = scene.track.tau[scene.cursor - 1];
+  const Eigen::Vector3d p0(50, 5, 4), z = Eigen::Vector3d::Zero();
+  ASSERT_TRUE(planner.plan(*scene.learner, now, p0, z, z, plan));  // warm-up
+  flytrap::test::AllocationGuard guard;
+  const auto r = planner.plan(*scene.learner, now + 0.1, p0, z, z, plan);
+  EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_TRUE(r) << r.message.c_str();
+}
+
+TEST(InterceptPlanner, PlansAroundTheTargetWhenTheDirectApproachIsBlocked) {
+  // The interceptor hovers on the target's path 1 s ahead of it: the direct approach to any
+  // intercept is hit by the target's body, so the planner must go around it with CHOMP.
+  Scene scene(8.0);
+  InterceptSettings st;
+  st.t_min = 8.6;
+  st.t_max = 8.7;
+  st.v_max = 16.0;
+  st.a_max = 12.0;
+  st.arena_lower = Eigen::Vector3d::Constant(-1e3);  // this geometry leaves the arena: not the point here
+  st.arena_upper = Eigen::Vector3d::Constant(1e3);
+  const double now = scene.track.tau[scene.cursor - 1];
+  const Eigen::Vector3d p0 = scene.learner->predict_target(now + 1.0).p;
+  InterceptPlan plan;
+  InterceptPlanner::reserve(plan);
+  InterceptSettings direct_only = st;
+  direct_only.use_chomp = false;
+  InterceptPlanner direct(direct_only);
+  const auto z = Eigen::Vector3d::Zero();
+  EXPECT_EQ(direct.plan(*scene.learner, now, p0, z, z, plan).status, Status::Infeasible);
+  EXPECT_EQ(plan.rejected_clearance, 1);
+  InterceptPlanner planner(st);
+  ASSERT_TRUE(planner.plan(*scene.learner, now, p0, z, z, plan)) << plan.message.c_str();
+  EXPECT_TRUE(plan.around_target);
+  EXPECT_GE(plan.min_clearance, st.min_clearance);
+  // independent clearance check against the learner's prediction, finer than the planner's
+  double clearance = INFINITY;
+  Eigen::Vector3d p, v, a;
+  for (double t = now; t <= plan.t_intercept; t += 0.01) {
+    plan.reference(t, p, v, a);
+    clearance = std::min(clearance, flytrap::chomp::cylinder_signed_distance(
+                                        p - scene.learner->predict_target(t).p, st.target_radius, st.target_half_height));
+  }
+  EXPECT_GT(clearance, 0.5 * st.min_clearance);
+}
