@@ -92,9 +92,13 @@ class RtiSolver {
     us_.assign(static_cast<std::size_t>(n), Input::Zero());
     lam_.assign(static_cast<std::size_t>(n + 1), State::Zero());
     nu_.assign(static_cast<std::size_t>(n), Input::Zero());
-    stages_.resize(static_cast<std::size_t>(n));
-    for (auto& s : stages_) s = Stage{};
-    term_ = Terminal{};
+    stages_.resize(static_cast<std::size_t>(n));  // filled by linearize() before any use
+    term_.Q.setZero();
+    term_.P.setZero();
+    term_.q.setZero();
+    term_.p.setZero();
+    term_.dx.setZero();
+    term_.lambda.setZero();
     setup_ = settings_.validate();
   }
 
