@@ -8,6 +8,7 @@
 #include <random>
 
 #include "flytrap/control/disturbance_ekf.hpp"
+#include "flytrap/control/nmpc_controller.hpp"
 #include "flytrap/control/quadrotor_model.hpp"
 #include "flytrap/sim/wind.hpp"
 
@@ -81,5 +82,61 @@ class Plant {
   Model::State x_;
   double t_ = 0.0;
 };
+
+
+/// Figures of one closed-loop run.
+struct LoopResult {
+  double rms_error = 0.0;      ///< position error RMS over [settle, end] (m)
+  double max_error = 0.0;      ///< its maximum (m)
+  double final_error = 0.0;    ///< |p - p_ref| at the end (m)
+  long failures = 0;           ///< controller calls with a non-usable status
+  long safe_commands = 0;
+  double max_tilt_cmd = 0.0;   ///< max |roll_ref|, |pitch_ref| commanded (rad)
+  Eigen::Vector3d final_equivalent = Eigen::Vector3d::Zero();  ///< observer's equivalent disturbance
+  Eigen::Vector3d final_position = Eigen::Vector3d::Zero();
+  double final_thrust = 0.0;   ///< T of the last command (m/s^2)
+};
+
+/// Closed loop: plant at `sim_rate` steps per control period, odometry to the observer every
+/// `odometry_every` plant steps (1 = the plant rate), controller at 1 / control_period.
+/// `event(t, plant)` is called before each control step (to change the plant mid-run).
+template <typename Ref, typename Event>
+LoopResult run_closed_loop(nmpc::NmpcController& ctrl, Plant& plant, const Ref& ref, double duration,
+                           double settle, Event&& event, int substeps = 4, int odometry_every = 2) {
+  LoopResult res;
+  const double Tc = ctrl.settings().control_period;
+  const double dts = Tc / substeps;
+  const int steps = static_cast<int>(std::lround(duration / Tc));
+  double sq = 0.0;
+  long n = 0;
+  for (int k = 0; k < steps; ++k) {
+    event(plant.time(), plant);
+    const nmpc::Odometry z = plant.odometry();
+    const auto& out = ctrl.step(z, ref);
+    if (!usable(out.status)) ++res.failures;
+    if (out.safe_command) ++res.safe_commands;
+    res.max_tilt_cmd = std::max({res.max_tilt_cmd, std::abs(out.command.roll), std::abs(out.command.pitch)});
+    const Eigen::Vector3d u = out.command.u;
+    const double r = out.command.yaw_rate;
+    for (int i = 0; i < substeps; ++i) {
+      plant.step(u, r, dts);
+      if (odometry_every > 0 && (i + 1) % odometry_every == 0 && i + 1 < substeps) ctrl.observe(plant.odometry());
+    }
+    const double t = plant.time();
+    const double e = (plant.state().head<3>() - nmpc::sample_reference(ref, t).p).norm();
+    if (t >= settle) {
+      sq += e * e;
+      ++n;
+      res.max_error = std::max(res.max_error, e);
+    }
+    res.final_error = e;
+    res.final_equivalent = out.equivalent_disturbance;
+    res.final_thrust = u(2);
+  }
+  res.rms_error = n > 0 ? std::sqrt(sq / n) : 0.0;
+  res.final_position = plant.state().head<3>();
+  res.failures = std::max(res.failures, ctrl.failures());
+  return res;
+}
 
 }  // namespace flytrap::test

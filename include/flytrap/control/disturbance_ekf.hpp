@@ -64,7 +64,7 @@ struct DisturbanceEkfSettings {
   double q_velocity = 0.3;       ///< m/s/sqrt(s): velocity (unmodelled fast forces)
   double q_attitude = 0.02;      ///< rad/sqrt(s): roll, pitch (attitude-loop mismatch)
   double q_yaw = 0.05;           ///< rad/sqrt(s): yaw (the yaw loop is not modelled)
-  double q_external = 1.5;       ///< m/s^2/sqrt(s): random walk of a_ext (how fast wind changes)
+  double q_external = 3.0;       ///< m/s^2/sqrt(s): random walk of a_ext (how fast wind / a mass step change it)
   double q_thrust_scale = 0.03;  ///< 1/sqrt(s): random walk of s (how fast the mass changes)
 
   // measurement noise (standard deviations), used when the odometry carries none

@@ -157,10 +157,12 @@ struct WindSettings {
 
 /// Aerodynamic drag of the airframe, as an acceleration (m/s^2) from the air-relative velocity
 /// v_air = wind - v_vehicle (world): a = linear .* v_air + quadratic |v_air| v_air.
-/// A Matrice-210-class vehicle (4.8 kg, ~0.3 m^2 frontal area, Cd ~ 1) has quadratic ~ 0.04 1/m.
+/// Defaults for a Matrice-210-class vehicle: rotor drag about 0.1 1/s horizontally, and the
+/// quadratic term that makes the drag at its top speed (23 m/s) equal the horizontal thrust at
+/// its 35 degree tilt limit, g tan(35 deg) = 6.9 m/s^2: 0.1 * 23 + c * 23^2 = 6.9 -> c ~ 0.009.
 struct AeroDrag {
   Eigen::Vector3d linear = Eigen::Vector3d(0.1, 0.1, 0.05);  ///< 1/s (rotor drag, per axis)
-  double quadratic = 0.04;                                  ///< 1/m (bluff-body drag / mass)
+  double quadratic = 0.009;                                 ///< 1/m (bluff-body drag / mass)
 
   [[nodiscard]] Eigen::Vector3d acceleration(const Eigen::Vector3d& v_air) const noexcept {
     return linear.cwiseProduct(v_air) + quadratic * v_air.norm() * v_air;
