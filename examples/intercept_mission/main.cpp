@@ -1,0 +1,517 @@
+// flytrap-mission: one command flies the whole MBZIRC 2020 Challenge 1 mission in the closed-loop
+// simulator (search, follow, catch, deliver, land; balloons), prints a summary, writes logs and
+// plots, and runs seeded Monte Carlo campaigns in parallel.
+//
+//   flytrap-mission                                  # default scenario, seed 1, summary
+//   flytrap-mission --seed 7 --target-speed 8 --wind light --out run7
+//   flytrap-mission --trials 100 --jobs 2 --target-speed 8 --wind light --json
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "flytrap/mission/mission.hpp"
+#include "flytrap/sim/scenario_json.hpp"
+
+using namespace flytrap;
+using flytrap::mission::MissionRunner;
+using flytrap::mission::TrialResult;
+
+namespace {
+
+struct Options {
+  std::string scenario;
+  std::uint64_t seed = 1;
+  bool seed_set = false;
+  double target_speed = -1;
+  std::string wind;
+  double duration = 300.0;
+  bool duration_set = false;
+  std::string task = "ball";
+  int trials = 1;
+  int jobs = 1;
+  std::string out;
+  bool json = false;
+  bool quiet = false;
+  std::string controller = "nmpc";
+  double max_wall = 120.0;
+};
+
+void usage(FILE* f) {
+  std::fprintf(f,
+               "usage: flytrap-mission [--scenario FILE] [--seed N] [--target-speed V]\n"
+               "                       [--wind calm|light|moderate] [--duration S] [--task ball|balloons|both]\n"
+               "                       [--trials N --jobs J] [--out DIR] [--json] [--controller nmpc|pid]\n"
+               "                       [--max-wall S] [--quiet]\n"
+               "  --scenario FILE   scenario JSON (default: built-in defaults = examples/scenarios/default.json)\n"
+               "  --seed N          seed of the (first) trial (default 1 or the scenario's)\n"
+               "  --target-speed V  target speed for the whole trial [m/s] (default: the scenario's 8 then 5)\n"
+               "  --wind W          calm | light | moderate (default: the scenario's)\n"
+               "  --duration S      trial length in simulated seconds (default 300)\n"
+               "  --task T          ball | balloons | both (default ball)\n"
+               "  --trials N        Monte Carlo campaign of N seeded trials (seeds seed .. seed+N-1)\n"
+               "  --jobs J          parallel worker threads for the campaign (default 1)\n"
+               "  --out DIR         write CSV logs and gnuplot PNG plots to DIR\n"
+               "  --json            print one JSON object instead of the text summary\n"
+               "  --controller C    nmpc (default) | pid (the cascaded PD adapter)\n"
+               "  --max-wall S      end a trial that uses more wall time than this (default 120)\n");
+}
+
+bool parse(int argc, char** argv, Options& o, std::string& err) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto need = [&](const char* name) -> const char* {
+      if (i + 1 >= argc) {
+        err = std::string(name) + " needs a value";
+        return nullptr;
+      }
+      return argv[++i];
+    };
+    auto num = [&](const char* name, double lo, double hi, double& out) {
+      const char* v = need(name);
+      if (!v) return false;
+      char* end = nullptr;
+      out = std::strtod(v, &end);
+      if (end == v || *end != '\0' || !std::isfinite(out) || out < lo || out > hi) {
+        err = std::string(name) + ": '" + v + "' is not a number in [" + std::to_string(lo) + ", " +
+              std::to_string(hi) + "]";
+        return false;
+      }
+      return true;
+    };
+    double x = 0;
+    if (a == "--help" || a == "-h") {
+      usage(stdout);
+      std::exit(0);
+    } else if (a == "--scenario") {
+      const char* v = need("--scenario");
+      if (!v) return false;
+      o.scenario = v;
+    } else if (a == "--seed") {
+      if (!num("--seed", 0, 4e18, x)) return false;
+      o.seed = static_cast<std::uint64_t>(x);
+      o.seed_set = true;
+    } else if (a == "--target-speed") {
+      if (!num("--target-speed", 0.0, 20.0, x)) return false;
+      o.target_speed = x;
+    } else if (a == "--wind") {
+      const char* v = need("--wind");
+      if (!v) return false;
+      o.wind = v;
+      if (o.wind != "calm" && o.wind != "light" && o.wind != "moderate") {
+        err = "--wind: '" + o.wind + "' is not calm, light or moderate";
+        return false;
+      }
+    } else if (a == "--duration") {
+      if (!num("--duration", 1.0, 1e5, x)) return false;
+      o.duration = x;
+      o.duration_set = true;
+    } else if (a == "--task") {
+      const char* v = need("--task");
+      if (!v) return false;
+      o.task = v;
+      if (o.task != "ball" && o.task != "balloons" && o.task != "both") {
+        err = "--task: '" + o.task + "' is not ball, balloons or both";
+        return false;
+      }
+    } else if (a == "--trials") {
+      if (!num("--trials", 1, 100000, x)) return false;
+      o.trials = static_cast<int>(x);
+    } else if (a == "--jobs") {
+      if (!num("--jobs", 1, 256, x)) return false;
+      o.jobs = static_cast<int>(x);
+    } else if (a == "--out") {
+      const char* v = need("--out");
+      if (!v) return false;
+      o.out = v;
+    } else if (a == "--json") {
+      o.json = true;
+    } else if (a == "--quiet") {
+      o.quiet = true;
+    } else if (a == "--controller") {
+      const char* v = need("--controller");
+      if (!v) return false;
+      o.controller = v;
+      if (o.controller != "nmpc" && o.controller != "pid") {
+        err = "--controller: '" + o.controller + "' is not nmpc or pid";
+        return false;
+      }
+    } else if (a == "--max-wall") {
+      if (!num("--max-wall", 1, 1e5, x)) return false;
+      o.max_wall = x;
+    } else {
+      err = "unknown option '" + a + "' (see --help)";
+      return false;
+    }
+  }
+  return true;
+}
+
+/// Wilson score interval for k successes in n trials (95 %).
+void wilson(int k, int n, double& lo, double& hi) {
+  if (n <= 0) {
+    lo = 0;
+    hi = 1;
+    return;
+  }
+  const double z = 1.959963984540054, p = static_cast<double>(k) / n;
+  const double d = 1 + z * z / n;
+  const double c = (p + z * z / (2.0 * n)) / d;
+  const double h = z * std::sqrt(p * (1 - p) / n + z * z / (4.0 * n * n)) / d;
+  lo = std::max(0.0, c - h);
+  hi = std::min(1.0, c + h);
+}
+
+double quantile(std::vector<double> v, double q) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const double pos = q * (v.size() - 1);
+  const std::size_t i = static_cast<std::size_t>(pos);
+  const double f = pos - i;
+  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
+}
+
+nlohmann::json trial_json(const TrialResult& r) {
+  nlohmann::json j;
+  j["seed"] = r.seed;
+  j["caught"] = r.caught;
+  j["delivered"] = r.delivered;
+  j["end_reason"] = r.end_reason;
+  j["sim_time_s"] = r.sim_time_s;
+  j["first_detection_s"] = r.first_detection_s;
+  j["catch_time_s"] = r.catch_time_s;
+  j["time_to_catch_s"] = r.time_to_catch_s;
+  j["attempts"] = r.attempts;
+  j["min_target_clearance_m"] = r.min_target_clearance;
+  j["collisions"] = r.collisions;
+  j["tether_contacts"] = r.tether_contacts;
+  j["geofence_violations"] = r.geofence_violations;
+  j["peak_speed_mps"] = r.peak_speed;
+  j["min_ball_distance_m"] = r.min_ball_distance;
+  j["balloons_total"] = r.balloons_total;
+  j["balloons_popped"] = r.balloons_popped;
+  j["realtime_factor"] = r.realtime_factor;
+  j["solve_time_mean_us"] = r.solve_time_mean_us;
+  j["solve_time_p99_us"] = r.solve_time_p99_us;
+  j["solve_time_max_us"] = r.solve_time_max_us;
+  j["controller_failures"] = r.controller_failures;
+  j["estimator_restarts"] = r.estimator_restarts;
+  nlohmann::json att = nlohmann::json::array();
+  for (const auto& a : r.attempt_log)
+    att.push_back({{"start_s", a.start_s}, {"end_s", a.end_s}, {"caught", a.caught},
+                   {"min_ball_distance_m", a.min_ball_distance}, {"relative_speed_mps", a.relative_speed}});
+  j["attempt_log"] = att;
+  return j;
+}
+
+// ---- logs and plots --------------------------------------------------------------------------
+const char* kPlotScript = R"GP(# flytrap-mission plots (gnuplot); also in scripts/plot_mission.gp
+# usage: gnuplot -e "dir='DIR'" plot_mission.gp    (reads DIR/trajectory.csv)
+if (!exists("dir")) dir = "."
+f = dir."/trajectory.csv"
+set datafile separator ","
+set terminal pngcairo size 1200,700 enhanced font "Sans,11"
+set key outside right top
+set grid
+set output dir."/top_view.png"
+set title "Top view (x-y)"
+set xlabel "x [m]"; set ylabel "y [m]"
+set size ratio -1
+plot f u 11:12 w l lw 1 lc rgb "#888888" t "target UAV", \
+     f u 14:15 w l lw 1 lc rgb "#e69f00" t "ball", \
+     f u 4:5 w l lw 2 lc rgb "#0072b2" t "interceptor"
+set size noratio
+set output dir."/side_view.png"
+set title "Side view (x-z)"
+set xlabel "x [m]"; set ylabel "z [m]"
+plot f u 11:13 w l lw 1 lc rgb "#888888" t "target UAV", \
+     f u 14:16 w l lw 1 lc rgb "#e69f00" t "ball", \
+     f u 4:6 w l lw 2 lc rgb "#0072b2" t "interceptor"
+set output dir."/ball_distance.png"
+set title "Distance ball - gripper, FSM state as coloured bands"
+set xlabel "t [s]"; set ylabel "distance [m]"
+set logscale y
+set yrange [0.05:200]
+set style fill transparent solid 0.25 noborder
+set boxwidth 0.05 absolute
+set palette maxcolors 12
+set palette defined (0 "#cccccc", 1 "#999999", 2 "#56b4e9", 3 "#009e73", 4 "#f0e442", 5 "#d55e00", 6 "#cc79a7", 7 "#0072b2", 8 "#e69f00", 9 "#000000", 10 "#777777", 11 "#444444")
+set cbrange [-0.5:11.5]
+set cbtics ("START" 0, "TAKE_OFF" 1, "SEARCH" 2, "FOLLOW_LR" 3, "FOLLOW_SR" 4, "CATCH" 5, "DELIVER" 6, "SEARCH_BLN" 7, "APPROACH_BLN" 8, "BURST" 9, "LAND" 10, "DONE" 11)
+plot f u 1:(200):3 w boxes lc palette notitle, \
+     f u 1:($19 > 0 ? $19 : 0.05) w l lw 2 lc rgb "#000000" t "ball distance"
+unset logscale y
+unset colorbox
+set yrange [*:*]
+set output dir."/speed.png"
+set title "Speed"
+set xlabel "t [s]"; set ylabel "[m/s]"
+plot f u 1:10 w l lw 2 lc rgb "#0072b2" t "interceptor", \
+     f u 1:(sqrt($23**2+$24**2+$25**2)) w l lw 1 lc rgb "#888888" t "target UAV"
+set output dir."/solve_times.png"
+set title "Controller (NMPC) time per call"
+set xlabel "t [s]"; set ylabel "[us]"
+plot f u 1:21 w l lw 1 lc rgb "#d55e00" t "solve time"
+)GP";
+
+bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) {
+    err = "--out: cannot create '" + dir + "': " + ec.message();
+    return false;
+  }
+  std::ofstream f(dir + "/trajectory.csv");
+  if (!f) {
+    err = "--out: cannot write '" + dir + "/trajectory.csv'";
+    return false;
+  }
+  f << "t,state,state_id,x,y,z,vx,vy,vz,speed,tx,ty,tz,bx,by,bz,ex,ey,ball_distance,clearance,solve_us,"
+       "ball_est_valid,tvx,tvy,tvz,refx,refy,refz\n";
+  const auto& L = m.log();
+  for (std::size_t i = 0; i < L.size(); ++i) {
+    const auto& s = L[i];
+    Eigen::Vector3d tv = Eigen::Vector3d::Zero();
+    if (i > 0) tv = (s.target - L[i - 1].target) / std::max(1e-6, s.t - L[i - 1].t);
+    char line[512];
+    std::snprintf(line, sizeof line,
+                  "%.3f,%s,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.4f,%.3f,"
+                  "%.1f,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n",
+                  s.t, std::string(mission::to_string(s.state)).c_str(), static_cast<int>(s.state), s.interceptor.x(),
+                  s.interceptor.y(), s.interceptor.z(), s.interceptor_velocity.x(), s.interceptor_velocity.y(),
+                  s.interceptor_velocity.z(), s.speed, s.target.x(), s.target.y(), s.target.z(), s.ball.x(), s.ball.y(),
+                  s.ball.z(), s.estimate.x(), s.estimate.y(), s.ball_distance, s.target_clearance, s.solve_time_us,
+                  s.ball_estimate_valid ? 1 : 0, tv.x(), tv.y(), tv.z(), s.reference.x(), s.reference.y(),
+                  s.reference.z());
+    f << line;
+  }
+  f.close();
+  {
+    std::ofstream g(dir + "/plot_mission.gp");
+    g << kPlotScript;
+  }
+  const std::string cmd = "gnuplot -e \"dir='" + dir + "'\" \"" + dir + "/plot_mission.gp\" 2>" + dir + "/gnuplot.log";
+  if (std::system(cmd.c_str()) != 0) {
+    err = "gnuplot failed (see " + dir + "/gnuplot.log); the CSV log is written";
+    return false;
+  }
+  return true;
+}
+
+void print_summary(const TrialResult& r, const sim::Scenario& sc) {
+  std::printf("\nflytrap-mission summary (seed %llu, target %.1f m/s, wind %s)\n",
+              static_cast<unsigned long long>(r.seed), sc.target.speed_fast, sim::to_string(sc.wind.preset));
+  std::printf("  result                 : %s (%s, %.1f s simulated)\n", r.caught ? "BALL CAUGHT" : "not caught",
+              r.end_reason.c_str(), r.sim_time_s);
+  std::printf("  delivered              : %s\n", r.delivered ? "yes" : "no");
+  std::printf("  first detection        : %s\n", r.first_detection_s >= 0 ? (std::to_string(r.first_detection_s) + " s").c_str() : "none");
+  if (r.caught)
+    std::printf("  catch                  : at %.1f s, %.1f s after the first detection\n", r.catch_time_s, r.time_to_catch_s);
+  std::printf("  attempts               : %d (%d missed)\n", r.attempts, r.misses);
+  for (const auto& a : r.attempt_log)
+    std::printf("    %6.1f - %6.1f s  %-7s closest %.2f m at %.2f m/s relative\n", a.start_s, a.end_s,
+                a.caught ? "caught" : "miss", a.caught ? 0.0 : a.min_ball_distance, a.relative_speed);
+  std::printf("  min distance to target : %.2f m (hull to body; <0 is a collision), collisions %d, tether contacts %d\n",
+              r.min_target_clearance, r.collisions, r.tether_contacts);
+  std::printf("  geofence violations    : %d\n", r.geofence_violations);
+  std::printf("  peak speed             : %.1f m/s\n", r.peak_speed);
+  std::printf("  balloons popped        : %d of %d\n", r.balloons_popped, r.balloons_total);
+  std::printf("  controller             : %ld calls, mean %.0f us, p99 %.0f us, max %.0f us, %ld fallbacks\n",
+              r.controller_calls, r.solve_time_mean_us, r.solve_time_p99_us, r.solve_time_max_us, r.controller_failures);
+  std::printf("  estimator restarts     : %d\n", r.estimator_restarts);
+  std::printf("  real-time factor       : %.1fx (%.1f s wall)\n", r.realtime_factor, r.wall_time_s);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  std::string err;
+  if (!parse(argc, argv, o, err)) {
+    std::fprintf(stderr, "flytrap-mission: %s\n", err.c_str());
+    usage(stderr);
+    return 2;
+  }
+  sim::Scenario sc;
+  if (!o.scenario.empty()) {
+    if (Result r = sim::load_scenario_file(o.scenario, sc); !r) {
+      std::fprintf(stderr, "flytrap-mission: %s\n", r.message.c_str());
+      return 2;
+    }
+  }
+  if (o.seed_set || o.scenario.empty()) sc.seed = o.seed;
+  if (o.target_speed >= 0) sc.target.speed_fast = sc.target.speed_slow = o.target_speed;
+  if (!o.wind.empty())
+    sc.wind.preset = o.wind == "calm" ? sim::WindPreset::Calm : o.wind == "light" ? sim::WindPreset::Light
+                                                                              : sim::WindPreset::Moderate;
+  if (o.duration_set || o.scenario.empty()) sc.duration = o.duration;
+  if (Result r = sim::validate(sc); !r) {
+    std::fprintf(stderr, "flytrap-mission: scenario: %s\n", r.message.c_str());
+    return 2;
+  }
+  mission::MissionSettings ms;
+  ms.task = o.task == "ball" ? mission::Task::Ball : o.task == "balloons" ? mission::Task::Balloons : mission::Task::Both;
+  ms.controller = o.controller == "pid" ? mission::ControllerKind::Pid : mission::ControllerKind::Nmpc;
+  ms.max_wall_s = o.max_wall;
+
+  if (o.trials == 1) {
+    auto runner = std::make_unique<MissionRunner>();
+    if (Result r = runner->setup(sc, ms); !r) {
+      std::fprintf(stderr, "flytrap-mission: %s\n", r.message.c_str());
+      return 2;
+    }
+    const bool tty_progress = !o.json && !o.quiet;
+    runner->run([&](const MissionRunner& m) {
+      if (!tty_progress) return;
+      std::fprintf(stderr, "\r  t = %6.1f s  %-18s  ball distance %7.2f m  attempts %d   ", m.time(),
+                   std::string(mission::to_string(m.state())).c_str(), m.ball_distance(), m.context().attempts);
+      std::fflush(stderr);
+    });
+    if (tty_progress) std::fprintf(stderr, "\n");
+    const TrialResult& r = runner->result();
+    std::string plot_err;
+    bool plots_ok = true;
+    if (!o.out.empty()) plots_ok = write_logs(o.out, *runner, plot_err);
+    if (o.json) {
+      nlohmann::json j;
+      j["trials"] = 1;
+      j["caught"] = r.caught ? 1 : 0;
+      j["trial_success_rate"] = r.caught ? 1.0 : 0.0;
+      j["attempts"] = r.attempts;
+      j["attempt_success_rate"] = r.attempts > 0 ? (r.caught ? 1.0 : 0.0) / r.attempts : 0.0;
+      j["median_time_to_catch_s"] = r.caught ? nlohmann::json(r.time_to_catch_s) : nlohmann::json(nullptr);
+      j["p90_time_to_catch_s"] = r.caught ? nlohmann::json(r.time_to_catch_s) : nlohmann::json(nullptr);
+      j["collisions"] = r.collisions;
+      j["geofence_violations"] = r.geofence_violations;
+      j["balloons_popped"] = r.balloons_popped;
+      j["realtime_factor"] = r.realtime_factor;
+      j["per_trial"] = nlohmann::json::array({trial_json(r)});
+      std::printf("%s\n", j.dump(2).c_str());
+    } else {
+      print_summary(r, sc);
+      if (!o.out.empty())
+        std::printf("  logs and plots         : %s%s\n", o.out.c_str(), plots_ok ? "" : (" (" + plot_err + ")").c_str());
+    }
+    if (!plots_ok) std::fprintf(stderr, "flytrap-mission: %s\n", plot_err.c_str());
+    return 0;
+  }
+
+  // ---- campaign ------------------------------------------------------------------------------
+  std::vector<TrialResult> results(static_cast<std::size_t>(o.trials));
+  std::vector<std::string> errors(static_cast<std::size_t>(o.trials));
+  std::atomic<int> next{0}, done{0};
+  std::mutex print_mutex;
+  Stopwatch wall;
+  auto worker = [&] {
+    auto runner = std::make_unique<MissionRunner>();
+    for (int i = next++; i < o.trials; i = next++) {
+      sim::Scenario s = sc;
+      s.seed = sc.seed + static_cast<std::uint64_t>(i);
+      if (Result r = runner->setup(s, ms); !r) {
+        errors[static_cast<std::size_t>(i)] = r.message.c_str();
+        results[static_cast<std::size_t>(i)].seed = s.seed;
+        results[static_cast<std::size_t>(i)].end_reason = std::string("setup: ") + r.message.c_str();
+      } else {
+        results[static_cast<std::size_t>(i)] = runner->run();
+      }
+      const int d = ++done;
+      if (!o.json && !o.quiet) {
+        std::lock_guard<std::mutex> lock(print_mutex);
+        std::fprintf(stderr, "\r  %d / %d trials done   ", d, o.trials);
+        std::fflush(stderr);
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int j = 0; j < std::min(o.jobs, o.trials); ++j) pool.emplace_back(worker);
+  for (auto& t : pool) t.join();
+  if (!o.json && !o.quiet) std::fprintf(stderr, "\n");
+  const double wall_s = wall.elapsed_s();
+  int caught = 0, attempts = 0, collisions = 0, violations = 0, popped = 0, ended = 0, tether = 0;
+  double sim_total = 0;
+  std::vector<double> ttc;
+  for (const auto& r : results) {
+    caught += r.caught;
+    attempts += r.attempts;
+    collisions += r.collisions;
+    violations += r.geofence_violations;
+    popped += r.balloons_popped;
+    tether += r.tether_contacts;
+    sim_total += r.sim_time_s;
+    if (r.end_reason != "done" && r.end_reason != "time") ++ended;
+    if (r.caught && r.time_to_catch_s >= 0) ttc.push_back(r.time_to_catch_s);
+  }
+  const int n = o.trials;
+  double tlo, thi, alo, ahi;
+  wilson(caught, n, tlo, thi);
+  wilson(caught, attempts, alo, ahi);
+  const double med = quantile(ttc, 0.5), p90 = quantile(ttc, 0.9);
+  const double rtf = wall_s > 0 ? sim_total / wall_s : 0;
+  if (o.json) {
+    nlohmann::json j;
+    j["trials"] = n;
+    j["caught"] = caught;
+    j["trial_success_rate"] = static_cast<double>(caught) / n;
+    j["trial_success_ci95"] = {tlo, thi};
+    j["attempts"] = attempts;
+    j["attempt_success_rate"] = attempts > 0 ? static_cast<double>(caught) / attempts : 0.0;
+    j["attempt_success_ci95"] = {alo, ahi};
+    j["median_time_to_catch_s"] = ttc.empty() ? nlohmann::json(nullptr) : nlohmann::json(med);
+    j["p90_time_to_catch_s"] = ttc.empty() ? nlohmann::json(nullptr) : nlohmann::json(p90);
+    j["collisions"] = collisions;
+    j["tether_contacts"] = tether;
+    j["geofence_violations"] = violations;
+    j["balloons_popped"] = popped;
+    j["trials_ended_early"] = ended;
+    j["realtime_factor"] = rtf;
+    j["jobs"] = o.jobs;
+    j["target_speed_mps"] = sc.target.speed_fast;
+    j["wind"] = sim::to_string(sc.wind.preset);
+    j["duration_s"] = sc.duration;
+    nlohmann::json per = nlohmann::json::array();
+    for (const auto& r : results) per.push_back(trial_json(r));
+    j["per_trial"] = per;
+    std::printf("%s\n", j.dump(2).c_str());
+  } else {
+    std::printf("\nflytrap-mission campaign: %d trials (seeds %llu..%llu), target %.1f m/s, wind %s, %.0f s each\n", n,
+                static_cast<unsigned long long>(sc.seed), static_cast<unsigned long long>(sc.seed + n - 1),
+                sc.target.speed_fast, sim::to_string(sc.wind.preset), sc.duration);
+    std::printf("  %-6s %-7s %-8s %-10s %-9s %-6s %-8s %-6s %s\n", "seed", "caught", "attempts", "t_catch[s]", "clear[m]",
+                "coll", "geofence", "tether", "end");
+    for (const auto& r : results)
+      std::printf("  %-6llu %-7s %-8d %-10s %-9.2f %-6d %-8d %-6d %s\n", static_cast<unsigned long long>(r.seed),
+                  r.caught ? "yes" : "no", r.attempts, r.caught ? std::to_string(r.time_to_catch_s).substr(0, 6).c_str() : "-",
+                  r.min_target_clearance, r.collisions, r.geofence_violations, r.tether_contacts, r.end_reason.c_str());
+    std::printf("  ------------------------------------------------------------------------------\n");
+    std::printf("  per trial    : %d / %d = %.1f %%  (95 %% Wilson %.1f - %.1f %%)\n", caught, n, 100.0 * caught / n,
+                100 * tlo, 100 * thi);
+    std::printf("  per attempt  : %d / %d = %.1f %%  (95 %% Wilson %.1f - %.1f %%)\n", caught, attempts,
+                attempts ? 100.0 * caught / attempts : 0.0, 100 * alo, 100 * ahi);
+    std::printf("  time to catch: median %.1f s, p90 %.1f s (from the first detection)\n", med, p90);
+    std::printf("  collisions %d, geofence violations %d, tether contacts %d, balloons popped %d, trials ended early %d\n",
+                collisions, violations, tether, popped, ended);
+    std::printf("  real-time factor %.1fx over %d jobs (%.1f s wall)\n", rtf, o.jobs, wall_s);
+  }
+  if (!o.out.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(o.out, ec);
+    std::ofstream f(o.out + "/campaign.csv");
+    f << "seed,caught,attempts,time_to_catch_s,first_detection_s,min_target_clearance_m,collisions,geofence_violations,"
+         "tether_contacts,balloons_popped,end_reason\n";
+    for (const auto& r : results)
+      f << r.seed << ',' << r.caught << ',' << r.attempts << ',' << r.time_to_catch_s << ',' << r.first_detection_s << ','
+        << r.min_target_clearance << ',' << r.collisions << ',' << r.geofence_violations << ',' << r.tether_contacts << ','
+        << r.balloons_popped << ',' << r.end_reason << '\n';
+  }
+  return 0;
+}
