@@ -56,13 +56,19 @@ TEST(PathToTrajectory, FreeLineUsesPaperSegmentTimes) {
     fc::PaperTrajectoryPlanner planner({}, ts);
     const auto& r = planner.plan({10, 20, 10}, {40, 20, 12}, {}, arena());
     ASSERT_EQ(r.status, Status::Ok) << r.message.c_str();
-    ASSERT_EQ(r.waypoints.cols(), 2);  // straight path: Douglas-Peucker keeps the ends
-    ASSERT_EQ(r.plan.segment_times.size(), 1u);
-    const double d = (r.waypoints.col(1) - r.waypoints.col(0)).norm();
-    EXPECT_NEAR(r.plan.segment_times[0], r.plan.stretch * tseg(d, f_v), 1e-9);
+    // Straight 30.07 m path: Douglas-Peucker keeps the ends, the 10 m rule splits it in 4.
+    ASSERT_EQ(r.waypoints.cols(), 5);
+    ASSERT_EQ(r.plan.segment_times.size(), 4u);
+    double total = 0.0;
+    for (int i = 0; i < 4; ++i) {
+      const double d = (r.waypoints.col(i + 1) - r.waypoints.col(i)).norm();
+      EXPECT_NEAR(d, 30.0665 / 4, 0.35);
+      EXPECT_NEAR(r.plan.segment_times[i], r.plan.stretch * tseg(d, f_v), 1e-9);
+      total += r.plan.segment_times[i];
+    }
     EXPECT_LE(r.plan.maxima.speed, 15.0 * (1 + 1e-6));
     EXPECT_LE(r.plan.maxima.acceleration, 20.0 * (1 + 1e-6));
-    EXPECT_NEAR(r.duration, r.plan.segment_times[0], 1e-12);
+    EXPECT_NEAR(r.duration, total, 1e-9);
     EXPECT_TRUE(r.plan.trajectory.evaluate(0.0).isApprox(Eigen::Vector3d(10, 20, 10), 1e-9));
     EXPECT_TRUE(r.plan.trajectory.evaluate(r.duration).isApprox(Eigen::Vector3d(40, 20, 12), 1e-9));
   }

@@ -12,9 +12,10 @@
 // The polynomial work is the trajectory module's (flytrap::traj::MinSnapPlanner); this header
 // only picks the waypoints and checks the result. Waypoints: Douglas-Peucker on the CHOMP path
 // (tolerance `simplify_tolerance`), so the curve keeps the detour's shape without dozens of tiny
-// segments. Timing: obstacles move, so CHOMP needs the path's duration before the trajectory
-// exists: the first pass uses the times at which the straight flight (a two-waypoint trajectory
-// with the same rule) reaches each path point; while the trajectory still meets a moving body,
+// segments, with pieces longer than `max_segment_length` split (the paper's rule is meant for
+// short segments: it grows exponentially with d). Timing: obstacles move, so CHOMP needs the path's duration before the trajectory
+// exists: the first pass uses the times at which the straight flight (this pipeline on the
+// straight path) reaches each path point; while the trajectory still meets a moving body,
 // the next pass re-plans with the times at which that trajectory passes each point
 // (`timing_passes` in total).
 // Clearance of the trajectory: sampled every `check_dt`, minus the Lipschitz slack
@@ -33,15 +34,20 @@ namespace flytrap::chomp {
 struct TrajectoryPipelineSettings {
   traj::PlanSettings plan{};       ///< min snap, paper segment times, f_v = 4, v 15, a 20, scaling
   double simplify_tolerance = 0.1;  ///< Douglas-Peucker tolerance for the waypoints [m]
-  int max_waypoints = 32;           ///< upper bound on waypoints (tolerance doubles until it fits)
+  /// Longest waypoint spacing along the path [m]. The paper's T_seg grows like d exp(d / 30 m),
+  /// a rule made for the short pieces of a CHOMP path: long straight pieces are split.
+  double max_segment_length = 10.0;
+  int max_waypoints = 64;           ///< upper bound on waypoints (tolerance doubles until it fits)
   double check_dt = 0.01;           ///< sampling step of the trajectory check [s]
-  int timing_passes = 3;            ///< CHOMP + trajectory passes when obstacles move (>= 1)
+  int timing_passes = 4;            ///< CHOMP + trajectory passes when obstacles move (>= 1)
 
   [[nodiscard]] Result validate() const noexcept {
     if (max_waypoints < 2) return Result::error(Status::InvalidInput, "max_waypoints must be >= 2");
     if (timing_passes < 1) return Result::error(Status::InvalidInput, "timing_passes must be >= 1");
     return first_error({check_positive(simplify_tolerance, "simplify_tolerance"),
-                        check_positive(check_dt, "check_dt"), plan.time_settings().validate(),
+                        check_positive(check_dt, "check_dt"),
+                        check_positive(max_segment_length, "max_segment_length"),
+                        plan.time_settings().validate(),
                         plan.limits().validate()});
   }
 };
@@ -100,11 +106,10 @@ class PaperTrajectoryPlanner {
     const int max_seg = std::max(settings_.max_waypoints - 1, 1);
     if (Result r = traj_.setup(settings_.plan, max_seg); !r)
       throw std::invalid_argument(r.message.c_str());
-    if (Result r = line_.setup(settings_.plan, 1); !r) throw std::invalid_argument(r.message.c_str());
+    line_.resize(3, n);
     result_.plan.trajectory.reserve(static_cast<std::size_t>(max_seg));
     result_.plan.segment_times.reserve(static_cast<std::size_t>(max_seg));
-    line_result_.trajectory.reserve(1);
-    line_result_.segment_times.reserve(1);
+    prev_times_.reserve(static_cast<std::size_t>(n));
     keep_.reserve(static_cast<std::size_t>(n));
     times_.reserve(static_cast<std::size_t>(n));
     stack_.reserve(static_cast<std::size_t>(2 * n));
@@ -115,9 +120,7 @@ class PaperTrajectoryPlanner {
   Result set_velocity_factor(double f_v) {
     if (Result r = check_positive(f_v, "f_v"); !r) return r;
     settings_.plan.f_v = f_v;
-    if (Result r = traj_.setup(settings_.plan, std::max(settings_.max_waypoints - 1, 1)); !r)
-      return r;
-    return line_.setup(settings_.plan, 1);
+    return traj_.setup(settings_.plan, std::max(settings_.max_waypoints - 1, 1));
   }
 
   /// CHOMP path -> waypoints -> paper segment times (f_v) -> min-snap -> feasibility -> check.
@@ -137,20 +140,16 @@ class PaperTrajectoryPlanner {
       return fail(Result::error(Status::InvalidInput, "start and goal coincide: nothing to plan"));
     bool moving = false;
     for (const Obstacle& o : obstacles) moving |= o.velocity.squaredNorm() > 0.0;
-    // Pass 0 timing: when the straight flight start -> goal (same rule, same feasibility pass)
-    // reaches each point of the initial straight path.
+    // Pass 0 timing: when the straight flight (the same pipeline on the straight path) reaches
+    // each path point.
     PathTiming timing;
     if (moving) {
       Eigen::Vector3d g = goal;
       for (int k = 0; k < 3; ++k)
         if (bounds.lower(k) <= bounds.upper(k)) g(k) = std::clamp(g(k), bounds.lower(k), bounds.upper(k));
-      Eigen::Matrix<double, 3, 2> line;
-      line.col(0) = start;
-      line.col(1) = g;
-      const Eigen::Matrix<double, 3, Eigen::Dynamic> wp = line;
-      line_.plan(wp, line_result_);
-      if (line_result_ && (g - start).norm() > 1e-6) {
-        line_times(line_result_.trajectory, start, g);
+      straight_line<3>(start, g, line_);
+      if (make_trajectory(line_, {}, bounds)) {
+        path_times(line_);
         timing.table = times_.data();
         timing.table_size = static_cast<Eigen::Index>(times_.size());
       }
@@ -166,8 +165,12 @@ class PaperTrajectoryPlanner {
       }
       if (Result r = make_trajectory(path.path, obstacles, bounds); !r) return fail(r);
       if (!moving || result_.min_clearance >= 0.0) break;
-      // Re-plan with the times at which this trajectory passes each path point.
+      // Re-plan with the times at which this trajectory passes each path point, averaged with
+      // the previous table (damps the back-and-forth between two timings).
+      prev_times_ = times_;
       path_times(path.path);
+      for (std::size_t i = 0; i < times_.size() && i < prev_times_.size(); ++i)
+        times_[i] = 0.5 * (times_[i] + prev_times_[i]);
       timing.table = times_.data();
       timing.table_size = static_cast<Eigen::Index>(times_.size());
     }
@@ -197,25 +200,6 @@ class PaperTrajectoryPlanner {
     result_.status = r.status;
     result_.message = r.message;
     return result_;
-  }
-
-  /// times_[i] = when the straight trajectory reaches distance s_i |g - a| from a (bisection on
-  /// the monotone rest-to-rest progress along the line).
-  void line_times(const traj::PiecewiseTrajectory<3>& tr, const Eigen::Vector3d& a,
-                  const Eigen::Vector3d& g) {
-    const Eigen::Index n = chomp_.chomp().num_points();
-    times_.resize(static_cast<std::size_t>(n));
-    const Eigen::Vector3d u = (g - a).normalized();
-    const double L = (g - a).norm(), T = tr.duration();
-    for (Eigen::Index i = 0; i < n; ++i) {
-      const double target = L * static_cast<double>(i) / static_cast<double>(n - 1);
-      double lo = 0.0, hi = T;
-      for (int it = 0; it < 50; ++it) {
-        const double mid = 0.5 * (lo + hi);
-        ((tr.evaluate(mid) - a).dot(u) < target ? lo : hi) = mid;
-      }
-      times_[static_cast<std::size_t>(i)] = 0.5 * (lo + hi);
-    }
   }
 
   /// times_[i] for every path point from the trajectory through the kept waypoints: waypoint j
@@ -251,12 +235,39 @@ class PaperTrajectoryPlanner {
     double tol = settings_.simplify_tolerance;
     for (int attempt = 0; attempt < 2; ++attempt, tol *= 0.25) {
       int m = 0;
-      double t = tol;
+      double t = tol, len = settings_.max_segment_length;
       for (;;) {
         simplify_path(path, t, keep_, stack_);
+        // Split pieces longer than `len` (arc length along the path) into equal-arc parts, at
+        // the nearest path points (no tiny leftover piece: the min-snap solve dislikes very
+        // unequal neighbouring segment times).
+        Eigen::Index a = 0;
+        for (Eigen::Index b = 1; b < path.cols(); ++b) {
+          if (!keep_[static_cast<std::size_t>(b)]) continue;
+          double arc = 0.0;
+          for (Eigen::Index i = a; i < b; ++i) arc += (path.col(i + 1) - path.col(i)).norm();
+          const int parts = static_cast<int>(std::ceil(arc / len - 1e-9));
+          if (parts > 1) {
+            double acc = 0.0;
+            int next = 1;
+            for (Eigen::Index i = a + 1; i < b && next < parts; ++i) {
+              const double step = (path.col(i) - path.col(i - 1)).norm();
+              const double target = arc * next / parts;
+              if (acc + step >= target) {
+                // nearer of i - 1 and i to the target arc length
+                const Eigen::Index pick = (target - acc < acc + step - target && i - 1 > a) ? i - 1 : i;
+                keep_[static_cast<std::size_t>(pick)] = 1;
+                ++next;
+              }
+              acc += step;
+            }
+          }
+          a = b;
+        }
         m = static_cast<int>(std::count(keep_.begin(), keep_.end(), 1));
         if (m <= settings_.max_waypoints) break;
         t *= 2.0;
+        len *= 1.5;
       }
       // Drop coincident neighbours (the trajectory module rejects zero-length segments).
       int k = 0;
@@ -304,8 +315,9 @@ class PaperTrajectoryPlanner {
 
   PaperPlanner chomp_;
   TrajectoryPipelineSettings settings_;
-  traj::MinSnapPlanner<3> traj_, line_;
-  traj::PlanResult<3> line_result_;
+  traj::MinSnapPlanner<3> traj_;
+  Path<3> line_;               // straight path (pass-0 timing)
+  std::vector<double> prev_times_;
   TrajectoryPipelineResult result_;
   Eigen::Matrix<double, 3, Eigen::Dynamic> wp_, buf_;
   std::vector<char> keep_;
