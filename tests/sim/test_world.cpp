@@ -261,3 +261,25 @@ TEST(SimWorld, CameraSeesTheTargetWhenPointedAtIt) {
   ASSERT_GT(frames, 40);
   EXPECT_GT(double(tp) / frames, 0.6);
 }
+
+TEST(SimWorld, WindPushesTheTargetOffItsPlanBoundedly) {
+  World calm, windy_w;
+  ASSERT_TRUE(calm.reset(Scenario{}));
+  ASSERT_TRUE(windy_w.reset(windy(3)));
+  double max_off = 0, max_vel_err = 0;
+  Vec3 prev = windy_w.target().position;
+  for (int i = 0; i < 3000; ++i) {  // 30 s
+    ASSERT_TRUE(calm.step(0.01, Command{}));
+    ASSERT_TRUE(windy_w.step(0.01, Command{}));
+    const TargetState planned = calm.target_at(calm.time());
+    EXPECT_EQ(calm.target().position, planned.position);  // calm air: actual = plan, exactly
+    max_off = std::max(max_off, windy_w.target_wind_offset().norm());
+    const Vec3 p = windy_w.target().position;
+    max_vel_err = std::max(max_vel_err, ((p - prev) / 0.01 - windy_w.target().velocity).norm());
+    prev = p;
+    EXPECT_LT((p - windy_w.target_at(windy_w.time()).position - windy_w.target_wind_offset()).norm(), 1e-12);
+  }
+  EXPECT_GT(max_off, 0.02);   // moderate turbulence and gusts move it
+  EXPECT_LT(max_off, 1.5);    // but its position loop holds it near the plan
+  EXPECT_LT(max_vel_err, 0.5);  // velocity consistent with the motion (backward difference)
+}

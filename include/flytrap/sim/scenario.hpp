@@ -51,6 +51,8 @@ struct TargetConfig {
   double path_jitter = 0.25;           ///< lateral/vertical path jitter amplitude [m]
   double jitter_period_min = 4.0;      ///< jitter sine periods drawn in [min, max] [s]
   double jitter_period_max = 15.0;     ///< [s]
+  double wind_gain = 0.3;              ///< target's drag response to wind departures from the mean [1/s]
+  double wind_bandwidth = 1.5;         ///< its position loop (critically damped) natural frequency [rad/s]
   double body_radius = 0.25;           ///< collision cylinder radius (F450 class: 0.45 m + props)
   double body_height = 0.30;           ///< collision cylinder height, centred on the position
 };
@@ -274,6 +276,8 @@ inline Result validate(const Scenario& s) noexcept {
   FLYTRAP_SIM_RANGE(T.path_jitter, 0.0, 2.0, "target.path_jitter");
   FLYTRAP_SIM_RANGE(T.jitter_period_min, 0.5, 1000.0, "target.jitter_period_min");
   FLYTRAP_SIM_RANGE(T.jitter_period_max, T.jitter_period_min, 1000.0, "target.jitter_period_max");
+  FLYTRAP_SIM_RANGE(T.wind_gain, 0.0, 5.0, "target.wind_gain");
+  FLYTRAP_SIM_RANGE(T.wind_bandwidth, 0.1, 20.0, "target.wind_bandwidth");
   FLYTRAP_SIM_RANGE(T.body_radius, 0.05, 2.0, "target.body_radius");
   FLYTRAP_SIM_RANGE(T.body_height, 0.02, 2.0, "target.body_height");
   // Consistency: the eight (with jitter and the hanging ball) must fit in the arena.

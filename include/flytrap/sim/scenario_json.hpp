@@ -83,6 +83,8 @@ void visit_scenario(IO& io, Scenario& s) {
     io.field("path_jitter", t.path_jitter);
     io.field("jitter_period_min", t.jitter_period_min);
     io.field("jitter_period_max", t.jitter_period_max);
+    io.field("wind_gain", t.wind_gain);
+    io.field("wind_bandwidth", t.wind_bandwidth);
     io.field("body_radius", t.body_radius);
     io.field("body_height", t.body_height);
   });

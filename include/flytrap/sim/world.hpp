@@ -143,6 +143,8 @@ class World {
       s0 = s1;
     }
     target_state_ = target_.state(0.0);
+    wind_offset_.setZero();
+    wind_offset_rate_.setZero();
     ball_ = ball_model_.state(target_state_);
     capture_time_ = -1.0;
     was_in_cage_ = false;
@@ -196,9 +198,14 @@ class World {
   [[nodiscard]] const Scenario& scenario() const noexcept { return sc_; }
   [[nodiscard]] const InterceptorState& interceptor() const noexcept { return vehicle_.state(); }
   [[nodiscard]] const InterceptorModel& interceptor_model() const noexcept { return vehicle_; }
+  /// The target's actual state now (planned motion + wind offset).
   [[nodiscard]] const TargetState& target() const noexcept { return target_state_; }
-  /// Exact target state at any time (past or future).
+  /// The target's exact PLANNED state at any time (past or future). In calm air (and with
+  /// target.wind_gain = 0) this is also its actual state; in wind target() adds the offset
+  /// target_wind_offset() of its position loop.
   [[nodiscard]] TargetState target_at(double t) const noexcept { return target_.state(t); }
+  /// Actual minus planned target position (wind response) [m].
+  [[nodiscard]] const Vec3& target_wind_offset() const noexcept { return wind_offset_; }
   [[nodiscard]] const TargetTrajectory& target_trajectory() const noexcept { return target_; }
   [[nodiscard]] const BallState& ball() const noexcept { return ball_; }
   [[nodiscard]] const StaticVector<Balloon, kMaxBalloons>& balloons() const noexcept { return balloons_; }
@@ -278,12 +285,28 @@ class World {
     const TargetState s0 = target_state_;
     ++tick_;
     t_ = static_cast<double>(tick_) * h_;
-    const TargetState s1 = target_.state(t_);
+    // Target: planned (exact) motion plus its position loop's response to the wind's departure
+    // from the mean (the loop's integrator cancels the mean):
+    //   d'' = k (w - w_mean) - 2 wn d' - wn^2 d   (semi-implicit Euler per tick)
+    const Vec3 w_target = wind_ball_.step(h_, ball_.captured ? s0.position : ball_.position, s0.velocity);
+    const double wn = sc_.target.wind_bandwidth;
+    const Vec3 off0 = wind_offset_, off_rate0 = wind_offset_rate_;
+    const Vec3 dd0 = sc_.target.wind_gain * (w_target - wind_ball_.settings().mean) - 2.0 * wn * wind_offset_rate_ -
+                     wn * wn * wind_offset_;
+    wind_offset_rate_ += h_ * dd0;
+    wind_offset_ += h_ * wind_offset_rate_;
+    TargetState s1 = target_.state(t_);
+    s1.position += wind_offset_;
+    s1.velocity += wind_offset_rate_;
+    s1.acceleration += dd0;
+    s1.speed = s1.velocity.norm();
     const InterceptorState& x = vehicle_.state();
     if (!ball_.captured) {
-      const TargetState sm = target_.state(t0 + 0.5 * h_);
-      const Vec3 w_ball = wind_ball_.step(h_, ball_.position, s0.velocity);
-      ball_model_.step(h_, s0, sm, s1, w_ball);
+      TargetState sm = target_.state(t0 + 0.5 * h_);
+      sm.position += 0.5 * (off0 + wind_offset_);
+      sm.velocity += 0.5 * (off_rate0 + wind_offset_rate_);
+      sm.acceleration += dd0;
+      ball_model_.step(h_, s0, sm, s1, w_target);
       ball_ = ball_model_.state(s1);
     }
     target_state_ = s1;
@@ -409,6 +432,7 @@ class World {
   DetectorModel short_, long_;
   StepOutput out_;
   WorldStats stats_;
+  Vec3 wind_offset_ = Vec3::Zero(), wind_offset_rate_ = Vec3::Zero();
   double capture_time_ = -1.0;
   bool was_in_cage_ = false, was_colliding_ = false, was_tether_ = false, was_pole_ = false, was_outside_ = false;
 };
