@@ -108,6 +108,25 @@ TEST(TrajectoryAnalytic, BandedMatchesDenseOnGeneralConstraints) {
   }
 }
 
+// K = 60: the dense oracle switches to blocked partial pivoting; still agrees.
+TEST(TrajectoryAnalytic, BandedMatchesDenseAtLargerK) {
+  std::mt19937 rng(8);
+  auto w = random_waypoints(rng, 61);
+  auto T = heuristic_times(w);
+  auto pb = MinDerivativeProblem<3>::waypoints(w, T, 3);
+  MinDerivativeSettings s{4, 9};
+  BandedMinDerivativeSolver<3> solver(s, 60);
+  Traj3 a, b;
+  auto ia = solver.solve(pb, a);
+  auto ib = solve_dense(pb, s, b);
+  ASSERT_TRUE(ia && ib) << ib.message.c_str();
+  EXPECT_NEAR(ia.cost, ib.cost, 1e-8 * ib.cost);
+  for (int k = 0; k <= 500; ++k) {
+    const double t = a.duration() * k / 500;
+    EXPECT_LT((a.evaluate(t) - b.evaluate(t)).norm(), 1e-6);
+  }
+}
+
 TEST(TrajectoryAnalytic, ContinuityAtVerticesAndWaypointsHit) {
   std::mt19937 rng(11);
   auto w = random_waypoints(rng, 9);

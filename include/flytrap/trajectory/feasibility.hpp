@@ -91,6 +91,27 @@ class RootFinder {
     if (n < 2 || !(scale > 0.0) || !std::isfinite(scale)) return;
     g_ = g;
     for (int k = 0; k < n; ++k) g_.c[k] /= scale;
+    // Deflate roots at the interval ends (rest-to-rest ends make f' vanish there exactly; their
+    // rounding noise would otherwise attract the bracketing iteration). The ends are always
+    // candidates of the caller, so nothing is lost.
+    for (int pass = 0; pass < 4 && n >= 2; ++pass) {
+      double sum = 0.0, at1 = 0.0;
+      for (int k = 0; k < n; ++k) { sum += std::abs(g_.c[k]); at1 += g_.c[k]; }
+      if (std::abs(g_.c[0]) <= 1e-11 * sum) {  // root at 0: divide by tau
+        for (int k = 0; k + 1 < n; ++k) g_.c[k] = g_.c[k + 1];
+        g_.c[--n] = 0.0;
+      } else if (std::abs(at1) <= 1e-11 * sum) {  // root at 1: divide by (tau - 1)
+        double q[kMaxPoly];
+        q[n - 2] = g_.c[n - 1];
+        for (int k = n - 2; k >= 1; --k) q[k - 1] = g_.c[k] + q[k];
+        for (int k = 0; k < n - 1; ++k) g_.c[k] = q[k];
+        g_.c[--n] = 0.0;
+      } else {
+        break;
+      }
+    }
+    g_.n = n;
+    if (n < 2) return;
     const int deg = n - 1;
     double b[kMaxPoly];
     // monomial -> Bernstein on [0, 1]: b_i = sum_{k<=i} C(i,k)/C(deg,k) a_k
@@ -151,8 +172,9 @@ class RootFinder {
     if (fhi == 0.0) return hi;
     int side = 0;
     double x = 0.5 * (lo + hi);
-    for (int it = 0; it < 100 && hi - lo > 1e-15; ++it) {
-      x = (lo * fhi - hi * flo) / (fhi - flo);
+    for (int it = 0; it < 120 && hi - lo > 1e-15; ++it) {
+      // a few bisections first (robust), then Illinois (fast)
+      x = it < 8 ? 0.5 * (lo + hi) : (lo * fhi - hi * flo) / (fhi - flo);
       if (!(x > lo && x < hi)) x = 0.5 * (lo + hi);
       const double fx = g_.eval(x);
       if (fx == 0.0) return x;

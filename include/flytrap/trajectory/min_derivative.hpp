@@ -236,6 +236,7 @@ class BandedMinDerivativeSolver {
     llt_.resize(V);
     rhs_.resize(V);
     orig_diag_.resize(V);
+    jac_.resize(V);
     x_.resize(V);
     fixedv_.resize(V);
     scale_.resize(V);
@@ -344,6 +345,21 @@ class BandedMinDerivativeSolver {
         if (j > 0) off_[j - 1].col(q).setZero();  // column q of vertex j in block (j-1, j)
       }
     }
+    // Jacobi equilibration (unit diagonal): D_j <- S_j D_j S_j, B_j <- S_j B_j S_{j+1}, b <- S b.
+    // Segment weights T^{1-2r} differ by many orders between short and long segments; this
+    // keeps the elimination accurate.
+    for (int j = 0; j <= K; ++j) {
+      for (int q = 0; q < m; ++q) {
+        const double d = diag_[j](q, q);
+        jac_[j](q) = d > 0.0 ? 1.0 / std::sqrt(d) : 1.0;
+      }
+    }
+    for (int j = 0; j <= K; ++j) {
+      const auto Sj = jac_[j].head(m).asDiagonal();
+      diag_[j] = (Sj * diag_[j] * Sj).eval();
+      rhs_[j] = (Sj * rhs_[j]).eval();
+      if (j < K) off_[j] = (Sj * off_[j] * jac_[j + 1].head(m).asDiagonal()).eval();
+    }
     for (int j = 0; j <= K; ++j) orig_diag_[j].head(m) = diag_[j].diagonal();
     // block Cholesky / Thomas: S_0 = D_0; W_j = S_j^-1 B_j; S_{j+1} = D_{j+1} - B_j^T W_j
     for (int j = 0; j <= K; ++j) {
@@ -365,8 +381,9 @@ class BandedMinDerivativeSolver {
       x_[j] = llt_[j].solve(rhs_[j]);
       x_[j].noalias() -= W_[j] * x_[j + 1];
     }
-    // unscale: x_q = z_q / s^q
+    // unscale: x_q = jac_q z_q / s^q
     for (int j = 0; j <= K; ++j) {
+      x_[j] = (jac_[j].head(m).asDiagonal() * x_[j]).eval();
       double inv = 1.0;
       for (int q = 0; q < m; ++q, inv /= scale_[j]) x_[j].row(q) *= inv;
       // fixed values exactly as given (the pinned rows reproduce them up to rounding)
@@ -429,7 +446,7 @@ class BandedMinDerivativeSolver {
   std::vector<Block> diag_, off_, W_;
   std::vector<Eigen::LLT<Block>> llt_;
   std::vector<Rhs> rhs_, x_, fixedv_;
-  std::vector<Eigen::Matrix<double, kM, 1>> orig_diag_;
+  std::vector<Eigen::Matrix<double, kM, 1>> orig_diag_, jac_;
   std::vector<double> scale_;
   int capacity_ = 0;
   int K_ = 0;
@@ -506,13 +523,26 @@ MinDerivativeInfo solve_dense(const MinDerivativeProblem<D>& pb, const MinDeriva
   KKT.bottomLeftCorner(nc, nv) = KKT.block(nv, 0, nc, nv);
   KKT.topRightCorner(nv, nc) = KKT.block(nv, 0, nc, nv).transpose();
   KKT.bottomRightCorner(nc, nc).setZero();
-  Eigen::FullPivLU<Eigen::MatrixXd> lu(KKT);
-  lu.setThreshold(1e-13);
-  if (!lu.isInvertible()) {
-    info.set(Result::error(Status::NumericalIssue, "KKT matrix singular: fix more derivatives"));
-    return info;
+  // full pivoting (rank-revealing) for small systems; blocked partial pivoting beyond, with
+  // the same relative pivot test (the KKT rows and the cost are equilibrated above)
+  Eigen::MatrixXd sol;
+  if (nv + nc <= 600) {
+    Eigen::FullPivLU<Eigen::MatrixXd> lu(KKT);
+    lu.setThreshold(1e-13);
+    if (!lu.isInvertible()) {
+      info.set(Result::error(Status::NumericalIssue, "KKT matrix singular: fix more derivatives"));
+      return info;
+    }
+    sol = lu.solve(rhs);
+  } else {
+    Eigen::PartialPivLU<Eigen::MatrixXd> lu(KKT);
+    const auto U = lu.matrixLU().diagonal().cwiseAbs();
+    if (!(U.minCoeff() > 1e-13 * U.maxCoeff())) {
+      info.set(Result::error(Status::NumericalIssue, "KKT matrix singular: fix more derivatives"));
+      return info;
+    }
+    sol = lu.solve(rhs);
   }
-  const Eigen::MatrixXd sol = lu.solve(rhs);
   out.resize(static_cast<std::size_t>(K));
   double J = 0.0;
   for (int i = 0; i < K; ++i) {

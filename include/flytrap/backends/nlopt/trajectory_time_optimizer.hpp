@@ -12,6 +12,7 @@
 
 #include <cmath>
 #include <exception>
+#include <new>
 #include <vector>
 
 #include "flytrap/trajectory/time_optimizer.hpp"
@@ -63,12 +64,14 @@ class NloptTimeOptimizer {
         opt.set_maxeval(3 * st.max_iterations);
         double f = 0.0;
         opt.optimize(y, f);
-      } catch (const ::nlopt::roundoff_limited&) {
-        // the iterate is still the best point found: continue with it
-      } catch (const std::exception& e) {
+      } catch (const std::bad_alloc&) {
         info.status = Status::NumericalIssue;
-        info.message.assign("nlopt: %s", e.what());
+        info.message = "nlopt: out of memory";
         return info;
+      } catch (const std::exception&) {
+        // roundoff_limited / generic failure (e.g. a line search ending on a kink created by the
+        // min_duration clamp): nlopt has written its best point into y; continue from there, the
+        // projection below makes it feasible in any case.
       }
       iterations = ctx.evals;
     }
