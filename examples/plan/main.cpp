@@ -19,7 +19,8 @@
 // "status" is "ok" only when the returned path, including the straight pieces between its
 // points, clears every physical body and stays inside the bounds. Bad input: {"status":
 // "invalid_input", "error": "..."} and exit code 2. A planned path that is not ok: exit code 1.
-// --dat PREFIX also writes PREFIX_path.dat, PREFIX_traj.dat and PREFIX_obstacles.dat (gnuplot).
+// --dat PREFIX also writes PREFIX_path.dat, PREFIX_traj.dat, PREFIX_obstacles.dat and
+// PREFIX_closest.dat (gnuplot data; see plot_moving_target.sh).
 
 #include <cmath>
 #include <cstdio>
@@ -278,6 +279,20 @@ int main(int argc, char** argv) {
         }
         fo << "\n\n";
       }
+    // Closest approach of the trajectory to each body: interceptor and body centre at that time.
+    std::ofstream fc_(dat_prefix + "_closest.dat");
+    fc_ << "# t x y z (interceptor)  cx cy cz (body centre)  clearance\n";
+    for (const fc::Obstacle& o : obstacles) {
+      double best = std::numeric_limits<double>::infinity(), tb = 0.0;
+      for (int k = 0; tr.duration > 0.0 && k <= 4000; ++k) {
+        const double t = tr.duration * k / 4000;
+        const double d = fc::cylinder_signed_distance(tr.plan.trajectory.evaluate(t) - o.position(t),
+                                                      o.radius, o.body_half_height());
+        if (d < best) best = d, tb = t;
+      }
+      const Eigen::Vector3d p = tr.plan.trajectory.evaluate(tb), c = o.position(tb);
+      fc_ << tb << ' ' << p.transpose() << ' ' << c.transpose() << ' ' << best << '\n';
+    }
   }
   return ok ? 0 : 1;
 }
