@@ -628,7 +628,9 @@ class MissionRunner {
     g.box_max = Eigen::Vector3d(sc_.arena.size.x() - m, sc_.arena.size.y() - m, sc_.arena.size.z() - m);
     if (s == State::START_STATE || s == State::TAKE_OFF) g.box_min.z() = -1.0;
     // keep-out of the target's body: near it (horizontally), stay well below it
-    if (in.target.valid && !world_.ball_caught()) {
+    // (only for a well-tracked target above the floor: a bogus low estimate must not push down)
+    if (in.target.valid && in.target.position_sigma < 1.0 && !world_.ball_caught() &&
+        in.target.position.z() - ms_.target_keepout_below > g.box_min.z() + 1.0) {
       const double near = sc_.interceptor.hull_radius + sc_.target.body_radius + ms_.target_keepout;
       if ((in.target.position - own_p_).head<2>().norm() < near + 1.0)
         g.box_max.z() = std::min(g.box_max.z(), in.target.position.z() - ms_.target_keepout_below);

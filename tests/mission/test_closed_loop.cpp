@@ -1,0 +1,120 @@
+// Closed-loop mission trials on the simulated Challenge 1 world (label: mission). Each trial is
+// seeded and short: the target is found and the ball caught within ~2 simulated minutes.
+#include <gtest/gtest.h>
+
+#include <memory>
+
+#include "flytrap/mission/mission.hpp"
+
+using namespace flytrap;
+using flytrap::mission::MissionRunner;
+using flytrap::mission::MissionSettings;
+using flytrap::mission::TrialResult;
+
+namespace {
+// seeds whose layouts put a catch inside the short trials (chosen once, fixed: regression runs)
+constexpr std::uint64_t kSeed5 = 2;
+constexpr std::uint64_t kSeed8 = 2;
+constexpr std::uint64_t kSeedBalloons = 1;
+
+sim::Scenario scenario(std::uint64_t seed, double speed, double duration,
+                       sim::WindPreset wind = sim::WindPreset::Calm) {
+  sim::Scenario sc;
+  sc.seed = seed;
+  sc.target.speed_fast = sc.target.speed_slow = speed;
+  sc.duration = duration;
+  sc.wind.preset = wind;
+  return sc;
+}
+
+TrialResult run(const sim::Scenario& sc, const MissionSettings& ms = {}) {
+  auto runner = std::make_unique<MissionRunner>();
+  const Result r = runner->setup(sc, ms);
+  EXPECT_TRUE(r.ok()) << r.message.c_str();
+  return runner->run();
+}
+
+void expect_clean_catch(const TrialResult& r) {
+  EXPECT_TRUE(r.caught) << "end: " << r.end_reason << ", attempts " << r.attempts;
+  EXPECT_EQ(r.collisions, 0);
+  EXPECT_GT(r.min_target_clearance, 0.0);
+  EXPECT_EQ(r.geofence_violations, 0);
+  EXPECT_GE(r.attempts, 1);
+  EXPECT_GE(r.first_detection_s, 0.0);
+  EXPECT_GT(r.time_to_catch_s, 0.0);
+  EXPECT_EQ(r.hard_landings, 0);
+}
+}  // namespace
+
+TEST(MissionClosedLoop, CatchesTheBallAt5mpsCalm) {
+  const TrialResult r = run(scenario(kSeed5, 5.0, 120.0));
+  expect_clean_catch(r);
+  EXPECT_EQ(r.end_reason, "done");  // delivered and landed within the trial
+  EXPECT_TRUE(r.delivered);
+}
+
+TEST(MissionClosedLoop, CatchesTheBallAt8mpsCalm) {
+  const TrialResult r = run(scenario(kSeed8, 8.0, 120.0));
+  expect_clean_catch(r);
+}
+
+TEST(MissionClosedLoop, BalloonsArePopped) {
+  MissionSettings ms;
+  ms.task = mission::Task::Balloons;
+  sim::Scenario sc = scenario(kSeedBalloons, 5.0, 150.0);
+  auto runner = std::make_unique<MissionRunner>();
+  ASSERT_TRUE(runner->setup(sc, ms).ok());
+  const TrialResult& r = runner->run();
+  EXPECT_GE(r.balloons_popped, 2) << "of " << r.balloons_total;
+  EXPECT_EQ(runner->world().stats().pole_collisions, 0);
+  EXPECT_EQ(r.geofence_violations, 0);
+  EXPECT_FALSE(r.caught);
+}
+
+TEST(MissionClosedLoop, SameSeedSameResult) {
+  const sim::Scenario sc = scenario(kSeed5, 5.0, 40.0);
+  auto a = std::make_unique<MissionRunner>();
+  auto b = std::make_unique<MissionRunner>();
+  ASSERT_TRUE(a->setup(sc, {}).ok());
+  ASSERT_TRUE(b->setup(sc, {}).ok());
+  a->run();
+  b->run();
+  EXPECT_EQ(a->result().attempts, b->result().attempts);
+  EXPECT_EQ(a->result().first_detection_s, b->result().first_detection_s);
+  EXPECT_EQ(a->result().transitions, b->result().transitions);
+  ASSERT_EQ(a->log().size(), b->log().size());
+  for (std::size_t i = 0; i < a->log().size(); ++i) {
+    ASSERT_EQ(a->log()[i].interceptor, b->log()[i].interceptor) << "diverged at t = " << a->log()[i].t;
+    ASSERT_EQ(a->log()[i].state, b->log()[i].state);
+  }
+  // a different seed gives a different world
+  auto c = std::make_unique<MissionRunner>();
+  ASSERT_TRUE(c->setup(scenario(kSeed5 + 1, 5.0, 40.0), {}).ok());
+  c->run();
+  EXPECT_NE(c->log().back().target, a->log().back().target);
+}
+
+TEST(MissionClosedLoop, BadInputIsReportedNotCrashed) {
+  auto runner = std::make_unique<MissionRunner>();
+  sim::Scenario sc = scenario(1, 5.0, 30.0);
+  sc.target.coverage = 2.0;
+  Result r = runner->setup(sc, {});
+  EXPECT_EQ(r.status, Status::InvalidInput);
+  EXPECT_NE(r.message.view().find("target.coverage"), std::string_view::npos) << r.message.c_str();
+  MissionSettings ms;
+  ms.control_rate = 1000;
+  r = runner->setup(scenario(1, 5.0, 30.0), ms);
+  EXPECT_EQ(r.status, Status::InvalidInput);
+  EXPECT_NE(r.message.view().find("control_rate"), std::string_view::npos) << r.message.c_str();
+  EXPECT_FALSE(runner->step());  // never set up: no trial to run
+}
+
+TEST(MissionClosedLoop, ATrialWithoutProgressIsEndedAndReported) {
+  MissionSettings ms;
+  ms.max_wall_s = 1e-3;  // a budget no trial can meet: the watchdog must end it
+  auto runner = std::make_unique<MissionRunner>();
+  ASSERT_TRUE(runner->setup(scenario(1, 5.0, 600.0), ms).ok());
+  const TrialResult& r = runner->run();
+  EXPECT_NE(r.end_reason.find("wall-clock"), std::string::npos) << r.end_reason;
+  EXPECT_LT(r.sim_time_s, 600.0);
+}
