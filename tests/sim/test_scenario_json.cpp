@@ -86,6 +86,8 @@ TEST(SimScenarioJson, ErrorsNameTheKey) {
   EXPECT_TRUE(mentions(load_error(R"({"sensors": {"imu_rate": 300}})"), "sensors.imu_rate: must divide physics_rate"));
   EXPECT_TRUE(mentions(load_error(R"({"sensors": {"sonar_min_range": 8}})"), "sensors.sonar_max_range"));
   EXPECT_TRUE(mentions(load_error(R"({"short_range": {"p_detect_good": 0.5}})"), "short_range.p_detect_good"));
+  EXPECT_TRUE(mentions(load_error(R"({"sensors": {"rtk_rate": 100, "rtk_delay": 0.9}})"), "sensors.rtk_delay"));
+  EXPECT_TRUE(mentions(load_error(R"({"short_range": {"rate": 50, "latency": 0.5}})"), "short_range.latency"));
   EXPECT_TRUE(mentions(load_error(R"({"arena": {"takeoff_pad_center": [0.2, 5]}})"), "arena.takeoff_pad_center"));
   EXPECT_TRUE(mentions(load_error("[1, 2]"), "top level must be a JSON object"));
 }

@@ -368,6 +368,10 @@ inline Result validate(const Scenario& s) noexcept {
   FLYTRAP_SIM_RANGE(S.sonar_min_range, 0.0, 50.0, "sensors.sonar_min_range");
   FLYTRAP_SIM_RANGE(S.sonar_max_range, S.sonar_min_range, 50.0, "sensors.sonar_max_range");
   FLYTRAP_SIM_RANGE(S.sonar_delay, 0.0, 1.0, "sensors.sonar_delay");
+  // in-flight samples must fit the fixed delay queues (64 RTK, 256 VIO, 256 sonar)
+  FLYTRAP_SIM_CHECK(S.rtk_rate * S.rtk_delay < 60.0, "sensors.rtk_delay", "rate x delay must stay < 60 samples in flight");
+  FLYTRAP_SIM_CHECK(S.vio_rate * S.vio_delay < 250.0, "sensors.vio_delay", "rate x delay must stay < 250 samples in flight");
+  FLYTRAP_SIM_CHECK(S.sonar_rate * S.sonar_delay < 250.0, "sensors.sonar_delay", "rate x delay must stay < 250 samples in flight");
 
   const auto& C = s.camera;
   FLYTRAP_SIM_RANGE(C.width, 16, 10000, "camera.width");
@@ -401,6 +405,9 @@ inline Result validate(const Scenario& s) noexcept {
     if (k == 0) {
       FLYTRAP_SIM_DRANGE(mean_iou, 0.2, 0.95)
     }
+    if (!(D.rate * D.latency < 7.0))
+      return Result::error(Status::InvalidInput, "%s.latency: rate x latency must stay < 7 frames in flight",
+                           k == 0 ? "short_range" : "long_range");
 #undef FLYTRAP_SIM_DRANGE
   }
   // A good-state share pi_g = recall / p_good must leave the bad state reachable: the chain's

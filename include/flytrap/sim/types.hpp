@@ -226,7 +226,7 @@ struct StepOutput {
   StaticVector<RtkSample, 4> rtk;
   StaticVector<VioSample, 8> vio;
   StaticVector<SonarSample, 8> sonar;
-  StaticVector<DetectionFrame, 4> frames;
+  StaticVector<DetectionFrame, 8> frames;  ///< both detectors over up to 40 ticks: <= 6
   Events events;
   void clear() noexcept {
     imu.clear(); rtk.clear(); vio.clear(); sonar.clear(); frames.clear();
