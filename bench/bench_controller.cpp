@@ -1,6 +1,9 @@
 // The 100 Hz controller call (observer update + OCP fill + one real-time iteration + yaw law) in
 // closed loop, and the disturbance EKF's odometry update (predict over dt + correct). The plant
-// is stepped between calls outside the timed region (manual timing around the measured call).
+// is stepped between calls outside the timed region: manual timing around the measured call, with
+// the thread's CPU clock (CLOCK_THREAD_CPUTIME_ID) so that a shared, loaded machine does not
+// inflate the figure with time the thread spent descheduled; the EKF benchmarks report both
+// Google Benchmark's wall time and CPU time.
 //
 //   BM_NmpcControllerStep/0: calm air, hover-free 8 m/s circle (R = 25 m)
 //   BM_NmpcControllerStep/1: the same with a_ext = (1.5, -1, 0) and 20 % extra mass
@@ -8,7 +11,7 @@
 //   BM_DisturbanceEkfPredict: the prediction alone (one 2.5 ms step: model, Jacobian, covariance)
 #include <benchmark/benchmark.h>
 
-#include <chrono>
+#include <ctime>
 
 #include "flytrap/control/disturbance_ekf.hpp"
 #include "flytrap/control/nmpc_controller.hpp"
@@ -17,8 +20,13 @@
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
 using namespace flytrap;
+
+double thread_cpu_s() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 void BM_NmpcControllerStep(benchmark::State& st) {
   nmpc::NmpcController ctrl;
@@ -40,11 +48,11 @@ void BM_NmpcControllerStep(benchmark::State& st) {
   long failures = 0;
   for (auto _ : st) {
     const nmpc::Odometry z = plant.odometry();
-    const auto t0 = Clock::now();
+    const double t0 = thread_cpu_s();
     const auto& out = ctrl.step(z, ref);
-    const auto t1 = Clock::now();
+    const double t1 = thread_cpu_s();
     benchmark::DoNotOptimize(out.command.thrust);
-    st.SetIterationTime(std::chrono::duration<double>(t1 - t0).count());
+    st.SetIterationTime(t1 - t0);
     failures += !usable(out.status);
     advance(out);
     if (plant.time() > 60.0) {  // keep the run bounded: restart on the circle
