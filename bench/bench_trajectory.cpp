@@ -44,7 +44,7 @@ void BM_MinSnapBanded(benchmark::State& state) {
     auto info = solver.solve(pb, tr);  // assemble + eliminate + factor + back-substitute + coefficients
     benchmark::DoNotOptimize(info.cost);
   }
-  state.counters["us_per_segment"] = benchmark::Counter(K * 1e-6, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  state.counters["time_per_segment"] = benchmark::Counter(K, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_MinSnapBanded)->Arg(3)->Arg(10)->Arg(50)->Arg(200)->Arg(1000)->Unit(benchmark::kMicrosecond);
 
@@ -141,7 +141,7 @@ void BM_Sample10k(benchmark::State& state) {
     benchmark::DoNotOptimize(A.data());
     benchmark::ClobberMemory();
   }
-  state.counters["ns_per_point"] = benchmark::Counter(n * 1e-9, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  state.counters["time_per_point"] = benchmark::Counter(n, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 BENCHMARK(BM_Sample10k)->Arg(3)->Arg(10)->Arg(50)->Arg(200)->Arg(1000)->Unit(benchmark::kMicrosecond);
 
