@@ -17,4 +17,13 @@ if(FLYTRAP_BUILD_TESTS)
   add_test(NAME example_track_bad_args COMMAND flytrap_track --scenario nowhere)
   set_tests_properties(example_track_step5 example_track_circle_sqp PROPERTIES LABELS example TIMEOUT 120)
   set_tests_properties(example_track_bad_args PROPERTIES LABELS example WILL_FAIL TRUE)
+  # ---- issue 6: disturbances and observer (begin) ----
+  add_test(NAME example_track_observer COMMAND flytrap_track --scenario step5 --duration 8
+           --external-accel 1.5,-1,0 --mass-change 0.2@0 --observer on)
+  add_test(NAME example_track_wind COMMAND flytrap_track --scenario circle8_r25 --duration 4
+           --wind dryden-light+gust:1,1,2,0,0 --observer on)
+  add_test(NAME example_track_bad_wind COMMAND flytrap_track --scenario step5 --wind hurricane)
+  set_tests_properties(example_track_observer example_track_wind PROPERTIES LABELS example TIMEOUT 120)
+  set_tests_properties(example_track_bad_wind PROPERTIES LABELS example WILL_FAIL TRUE)
+  # ---- issue 6 (end) ----
 endif()

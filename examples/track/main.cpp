@@ -3,6 +3,8 @@
 //
 //   flytrap-track --scenario circle8_r25 [--solver rti|sqp|ipopt|nlopt] [--tilt-limit DEG]
 //                 [--duration S]
+//                 [--wind SPEC] [--mass-change FRACTION@TIME] [--external-accel AX,AY,AZ]
+//                 [--observer on|off]                          (disturbances: issue 6 sections)
 //
 // Structure (for extensions such as disturbances and an observer):
 //   Scenario      the reference p, v, a at time t, and the settling time of the metrics
@@ -25,6 +27,10 @@
 
 #include "flytrap/control/rti_solver.hpp"
 #include "flytrap/core/time.hpp"
+// ---- issue 6: disturbances and observer (begin) ----------------------------------------------
+#include "flytrap/control/disturbance_ekf.hpp"
+#include "flytrap/sim/wind.hpp"
+// ---- issue 6 (end) ----------------------------------------------------------------------------
 
 #if defined(FLYTRAP_HAS_IPOPT) && __has_include("flytrap/backends/ipopt/nmpc_ipopt.hpp")
 #include "flytrap/backends/ipopt/nmpc_ipopt.hpp"
@@ -85,6 +91,78 @@ const Scenario kScenarios[] = {
     {"lemniscate8", 10.0, 40.0, &lemniscate8},
 };
 
+// ---- issue 6: disturbances and observer (begin) ----------------------------------------------
+// What acts on the plant: wind through the airframe's drag (sim::WindModel + sim::AeroDrag), a
+// constant external acceleration, and a mass step. truth() gives the plant's [a_ext, s] for the
+// next control period (it advances the wind by dt at the vehicle).
+//   --wind calm | constant:VX,VY,VZ | dryden-light | dryden-moderate | gust:T0,DUR,AX,AY,AZ
+//          (combine with '+', e.g. dryden-moderate+constant:3,0,0+gust:5,2,4,0,0)
+//   --mass-change FRACTION@TIME   mass *= 1 + FRACTION from TIME on (thrust scale 1/(1+FRACTION))
+//   --external-accel AX,AY,AZ     constant, m/s^2, world
+struct Disturbances {
+  std::string wind_spec = "calm";
+  flytrap::sim::WindSettings wind = flytrap::sim::WindSettings::calm();
+  bool wind_on = false;
+  flytrap::sim::WindModel wind_model;
+  flytrap::sim::AeroDrag drag{};
+  Eigen::Vector3d external = Eigen::Vector3d::Zero();
+  double mass_fraction = 0.0, mass_time = 0.0;
+
+  Param truth(double t, const State& x, double dt) {
+    Param w = QuadrotorModel<double>::nominal_params();
+    w.head<3>() = external;
+    if (wind_on) {
+      const Eigen::Vector3d& air = wind_model.step(dt, x.head<3>(), x.segment<3>(3));
+      w.head<3>() += drag.acceleration(air - x.segment<3>(3));
+    }
+    if (t >= mass_time - 1e-12) w(3) = 1.0 / (1.0 + mass_fraction);
+    return w;
+  }
+};
+
+bool parse_list(const std::string& s, double* v, int n) {
+  std::size_t pos = 0;
+  for (int i = 0; i < n; ++i) {
+    const std::size_t end = i + 1 < n ? s.find(',', pos) : s.size();
+    if (end == std::string::npos) return false;
+    const std::string item = s.substr(pos, end - pos);
+    char* e = nullptr;
+    v[i] = std::strtod(item.c_str(), &e);
+    if (item.empty() || *e != '\0' || !std::isfinite(v[i])) return false;
+    pos = end + 1;
+  }
+  return pos >= s.size();
+}
+
+bool parse_wind(const std::string& spec, Disturbances& d) {
+  flytrap::sim::WindSettings w = flytrap::sim::WindSettings::calm();
+  std::size_t pos = 0;
+  while (pos <= spec.size()) {
+    const std::size_t end = std::min(spec.find('+', pos), spec.size());
+    const std::string part = spec.substr(pos, end - pos);
+    double v[5];
+    if (part == "calm") {
+    } else if (part == "dryden-light" || part == "dryden-moderate") {
+      const auto p = part == "dryden-light" ? flytrap::sim::WindSettings::dryden_light()
+                                             : flytrap::sim::WindSettings::dryden_moderate();
+      w.dryden = p.dryden;
+    } else if (part.rfind("constant:", 0) == 0 && parse_list(part.substr(9), v, 3)) {
+      w.mean += Eigen::Vector3d(v[0], v[1], v[2]);
+    } else if (part.rfind("gust:", 0) == 0 && parse_list(part.substr(5), v, 5) && v[1] > 0.0) {
+      if (!w.add_gust({v[0], v[1], Eigen::Vector3d(v[2], v[3], v[4])})) return false;
+    } else {
+      return false;
+    }
+    pos = end + 1;
+  }
+  if (!w.validate()) return false;
+  d.wind_spec = spec;
+  d.wind = w;
+  d.wind_on = spec != "calm";
+  return static_cast<bool>(d.wind_model.set_settings(w));
+}
+// ---- issue 6 (end) ----------------------------------------------------------------------------
+
 // ---- plant: the model with disturbance hooks -------------------------------------------------
 struct Plant {
   QuadrotorModel<double> model;
@@ -102,9 +180,45 @@ struct Plant {
 // input every control period; estimate() is written into the OCP's per-node parameters.
 struct ParamSource {
   Param estimate_ = QuadrotorModel<double>::nominal_params();
-  void update(double /*t*/, const State& /*measured*/, const Input& /*applied*/) {}
+  // ---- issue 6: the disturbance EKF behind --observer on (begin) -----------------------------
+  // update(t, y, u): u was applied over [t, t + dt], y is measured at t + dt.
+  bool enabled = false;
+  DisturbanceEkf ekf;
+  Input last_u = Input::Zero();
+  double nees_sum = 0.0;
+  long nees_count = 0;
+  void update(double t, const State& measured, const Input& applied) {
+    last_u = applied;
+    if (!enabled) return;
+    ekf.set_command(t, applied);
+    Odometry z;
+    z.t = t + kControlPeriod;
+    z.p = measured.head<3>();
+    z.v = measured.segment<3>(3);
+    z.rpy = measured.segment<3>(6);
+    ekf.update(z);
+    estimate_ = ekf.params();
+  }
+  /// NEES of [a_ext, s] against the plant's truth (4 dof), averaged by the caller.
+  void record_nees(const Param& truth) {
+    if (!enabled || !ekf.initialized()) return;
+    const double n = ekf.nees_disturbance(truth.head<3>(), truth(3));
+    if (std::isfinite(n)) {
+      nees_sum += n;
+      ++nees_count;
+    }
+  }
+  // ---- issue 6 (end) -------------------------------------------------------------------------
   const Param& estimate() const { return estimate_; }
 };
+
+// ---- issue 6: equivalent acceleration a + (s - 1) T (z_B - R D R^T v) (begin) -----------------
+Eigen::Vector3d equivalent_acceleration(const QuadrotorParams& q, const Param& w, double T, const State& x) {
+  const Eigen::Matrix3d R = flytrap::rotation_from_euler(x(6), x(7), x(8));
+  const Eigen::Vector3d dir = R.col(2) - R * q.drag.cwiseProduct(R.transpose() * x.segment<3>(3));
+  return w.head<3>() + (w(3) - 1.0) * T * dir;
+}
+// ---- issue 6 (end) ----------------------------------------------------------------------------
 
 // ---- controllers -----------------------------------------------------------------------------
 struct Controller {
@@ -163,7 +277,10 @@ struct NloptController final : Controller {
 int usage(const char* msg) {
   std::fprintf(stderr,
                "flytrap-track: %s\nusage: flytrap-track --scenario step5|circle8_r25|circle8_r10|lemniscate8"
-               " [--solver rti|sqp|ipopt|nlopt] [--tilt-limit DEG] [--duration S]\n",
+               " [--solver rti|sqp|ipopt|nlopt] [--tilt-limit DEG] [--duration S]\n"
+               // issue 6
+               "       [--wind calm|constant:VX,VY,VZ|dryden-light|dryden-moderate|gust:T0,DUR,AX,AY,AZ (join with +)]\n"
+               "       [--mass-change FRACTION@TIME] [--external-accel AX,AY,AZ] [--observer on|off]\n",
                msg);
   return 2;
 }
@@ -188,6 +305,8 @@ double percentile(std::vector<double> v, double q) {
 int main(int argc, char** argv) {
   std::string scenario_name, solver_name = "rti";
   double tilt_deg = -1.0, duration = -1.0;
+  Disturbances dist;       // issue 6
+  bool observer = false;   // issue 6
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     const bool has_value = i + 1 < argc;
@@ -199,6 +318,25 @@ int main(int argc, char** argv) {
     } else if (a == "--duration" && has_value) {
       if (!parse_double(argv[++i], &duration) || duration <= 0.0 || duration > 3600.0)
         return usage("--duration must be a number of seconds in (0, 3600]");
+    // ---- issue 6 flags (begin) ----
+    } else if (a == "--wind" && has_value) {
+      if (!parse_wind(argv[++i], dist)) return usage("--wind: calm, constant:VX,VY,VZ, dryden-light, dryden-moderate, gust:T0,DUR,AX,AY,AZ (joined with +)");
+    } else if (a == "--mass-change" && has_value) {
+      const std::string v = argv[++i];
+      const std::size_t at = v.find('@');
+      if (at == std::string::npos || !parse_double(v.substr(0, at).c_str(), &dist.mass_fraction) ||
+          !parse_double(v.substr(at + 1).c_str(), &dist.mass_time) || dist.mass_fraction <= -0.9 ||
+          dist.mass_fraction > 4.0 || dist.mass_time < 0.0)
+        return usage("--mass-change FRACTION@TIME: FRACTION in (-0.9, 4], TIME >= 0 s");
+    } else if (a == "--external-accel" && has_value) {
+      double v[3];
+      if (!parse_list(argv[++i], v, 3)) return usage("--external-accel AX,AY,AZ (m/s^2)");
+      dist.external = Eigen::Vector3d(v[0], v[1], v[2]);
+    } else if (a == "--observer" && has_value) {
+      const std::string v = argv[++i];
+      if (v != "on" && v != "off") return usage("--observer on|off");
+      observer = v == "on";
+    // ---- issue 6 flags (end) ----
     } else if (a == "--help" || a == "-h") {
       usage("help");
       return 0;
@@ -241,6 +379,16 @@ int main(int argc, char** argv) {
     if (sc->name == "step5") plant.x.head<3>().setZero();
   }
   ParamSource belief;
+  // ---- issue 6 (begin) ----
+  belief.enabled = observer;
+  {
+    DisturbanceEkfSettings es;
+    es.vehicle = ocp.model.params;
+    belief.ekf.set_settings(es);
+  }
+  dist.wind_model.reset(1);
+  Param truth = QuadrotorModel<double>::nominal_params();
+  // ---- issue 6 (end) ----
 
   const int steps = static_cast<int>(std::lround(duration / kControlPeriod));
   std::vector<double> times_us;
@@ -268,8 +416,10 @@ int main(int argc, char** argv) {
     if (!flytrap::usable(info.status)) ++failures;
     const Input u = info.u;
     for (int j = 0; j < 3; ++j) max_viol = std::max({max_viol, u(j) - ocp.u_max(j), ocp.u_min(j) - u(j)});
+    plant.disturbance = truth = dist.truth(t, plant.x, kControlPeriod);  // issue 6
     plant.step(u, kControlPeriod);
     belief.update(t, plant.measure(), u);
+    belief.record_nees(truth);  // issue 6
     max_tilt = std::max(max_tilt, std::acos(std::clamp(std::cos(plant.x(6)) * std::cos(plant.x(7)), -1.0, 1.0)));
   }
 
@@ -288,6 +438,24 @@ int main(int argc, char** argv) {
   out["solve_time_us"] = {{"median", percentile(times_us, 0.5)},
                           {"p99", percentile(times_us, 0.99)},
                           {"max", times_us.empty() ? 0.0 : *std::max_element(times_us.begin(), times_us.end())}};
+  // ---- issue 6 keys (begin) ----
+  {
+    out["wind"] = dist.wind_spec;
+    out["external_accel"] = {dist.external.x(), dist.external.y(), dist.external.z()};
+    out["mass_change"] = {{"fraction", dist.mass_fraction}, {"time_s", dist.mass_time}};
+    out["observer"] = observer ? "on" : "off";
+    const double T = belief.last_u(2);
+    const Eigen::Vector3d est = equivalent_acceleration(ocp.model.params, belief.estimate(), T, plant.x);
+    const Eigen::Vector3d tru = equivalent_acceleration(ocp.model.params, truth, T, plant.x);
+    // the final estimate as the equivalent acceleration relative to the nominal model (m/s^2)
+    out["disturbance_estimate"] = {est.x(), est.y(), est.z()};
+    out["disturbance_truth"] = {tru.x(), tru.y(), tru.z()};
+    if (belief.nees_count > 0)
+      out["observer_nees"] = belief.nees_sum / static_cast<double>(belief.nees_count);
+    else
+      out["observer_nees"] = nullptr;
+  }
+  // ---- issue 6 keys (end) ----
   std::printf("%s\n", out.dump(2).c_str());
   return 0;
 }
