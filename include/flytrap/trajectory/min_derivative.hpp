@@ -233,9 +233,7 @@ class BandedMinDerivativeSolver {
     diag_.resize(V);
     off_.resize(V);
     W_.resize(V);
-    llt_.resize(V);
     rhs_.resize(V);
-    orig_diag_.resize(V);
     jac_.resize(V);
     x_.resize(V);
     fixedv_.resize(V);
@@ -288,110 +286,14 @@ class BandedMinDerivativeSolver {
 
   /// Solve for the vertex states only (no trajectory output). Requires a validated problem.
   Result solve_states(const MinDerivativeProblem<D>& pb) {
-    const int K = pb.num_segments();
-    const int m = tables_.m;
-    const int r = tables_.r;
-    K_ = K;
-    // vertex scaling s_j (mean adjacent duration) keeps the blocks well conditioned
-    for (int j = 0; j <= K; ++j) {
-      double s = 0.0;
-      int c = 0;
-      if (j > 0) { s += pb.durations[j - 1]; ++c; }
-      if (j < K) { s += pb.durations[j]; ++c; }
-      scale_[j] = s / c;
+    switch (tables_.m) {
+      case 1: return solve_fixed<1>(pb);
+      case 2: return solve_fixed<2>(pb);
+      case 3: return solve_fixed<3>(pb);
+      case 4: return solve_fixed<4>(pb);
+      case 5: return solve_fixed<5>(pb);
+      default: return solve_fixed<6>(pb);
     }
-    for (int j = 0; j <= K; ++j) {
-      diag_[j].setZero(m, m);
-      off_[j].setZero(m, m);
-      fixedv_[j].setZero(m, D);
-      const auto& vc = pb.vertices[j];
-      double sq = 1.0;
-      for (int q = 0; q < m; ++q, sq *= scale_[j])
-        if (vc.is_fixed(q)) fixedv_[j].row(q) = sq * vc.value.col(q).transpose();
-    }
-    // assemble: segment i couples vertices i, i+1
-    for (int i = 0; i < K; ++i) {
-      const double T = pb.durations[i];
-      const double c = std::pow(T, 1 - 2 * r);
-      double ps[kM], pe[kM];
-      double a = 1.0, b = 1.0;
-      const double rs = T / scale_[i], re = T / scale_[i + 1];
-      for (int q = 0; q < m; ++q, a *= rs, b *= re) { ps[q] = a; pe[q] = b; }
-      for (int p = 0; p < m; ++p)
-        for (int q = 0; q < m; ++q) {
-          diag_[i](p, q) += c * ps[p] * ps[q] * tables_.Qn(p, q);
-          diag_[i + 1](p, q) += c * pe[p] * pe[q] * tables_.Qn(m + p, m + q);
-          off_[i](p, q) = c * ps[p] * pe[q] * tables_.Qn(p, m + q);
-        }
-    }
-    // eliminate fixed derivatives: move them to the right-hand side, pin their rows
-    for (int j = 0; j <= K; ++j) {
-      rhs_[j].noalias() = -diag_[j] * fixedv_[j];
-      if (j > 0) rhs_[j].noalias() -= off_[j - 1].transpose() * fixedv_[j - 1];
-      if (j < K) rhs_[j].noalias() -= off_[j] * fixedv_[j + 1];
-    }
-    for (int j = 0; j <= K; ++j) {
-      const auto& vc = pb.vertices[j];
-      // pinned rows get a diagonal of the block's own magnitude (keeps the pivots comparable)
-      double pin = diag_[j].diagonal().cwiseAbs().maxCoeff();
-      if (!(pin > 0.0)) pin = 1.0;
-      for (int q = 0; q < m; ++q) {
-        if (!vc.is_fixed(q)) continue;
-        diag_[j].row(q).setZero();
-        diag_[j].col(q).setZero();
-        diag_[j](q, q) = pin;
-        rhs_[j].row(q) = pin * fixedv_[j].row(q);
-        off_[j].row(q).setZero();               // row q of vertex j in block (j, j+1)
-        if (j > 0) off_[j - 1].col(q).setZero();  // column q of vertex j in block (j-1, j)
-      }
-    }
-    // Jacobi equilibration (unit diagonal): D_j <- S_j D_j S_j, B_j <- S_j B_j S_{j+1}, b <- S b.
-    // Segment weights T^{1-2r} differ by many orders between short and long segments; this
-    // keeps the elimination accurate.
-    for (int j = 0; j <= K; ++j) {
-      for (int q = 0; q < m; ++q) {
-        const double d = diag_[j](q, q);
-        jac_[j](q) = d > 0.0 ? 1.0 / std::sqrt(d) : 1.0;
-      }
-    }
-    for (int j = 0; j <= K; ++j) {
-      const auto Sj = jac_[j].head(m).asDiagonal();
-      diag_[j] = (Sj * diag_[j] * Sj).eval();
-      rhs_[j] = (Sj * rhs_[j]).eval();
-      if (j < K) off_[j] = (Sj * off_[j] * jac_[j + 1].head(m).asDiagonal()).eval();
-    }
-    for (int j = 0; j <= K; ++j) orig_diag_[j].head(m) = diag_[j].diagonal();
-    // block Cholesky / Thomas: S_0 = D_0; W_j = S_j^-1 B_j; S_{j+1} = D_{j+1} - B_j^T W_j
-    for (int j = 0; j <= K; ++j) {
-      // pivot test relative to the variable's own diagonal entry before elimination:
-      // invariant under any diagonal scaling of the unknowns
-      const auto d0 = orig_diag_[j].head(m);
-      llt_[j].compute(diag_[j]);
-      if (llt_[j].info() != Eigen::Success || !pivots_ok(llt_[j], d0))
-        return Result::error(Status::NumericalIssue,
-                             "cost has no unique minimum at vertex %d: fix more derivatives", j);
-      if (j < K) {
-        W_[j] = llt_[j].solve(off_[j]);
-        diag_[j + 1].noalias() -= off_[j].transpose() * W_[j];
-        rhs_[j + 1].noalias() -= W_[j].transpose() * rhs_[j];
-      }
-    }
-    x_[K] = llt_[K].solve(rhs_[K]);
-    for (int j = K - 1; j >= 0; --j) {
-      x_[j] = llt_[j].solve(rhs_[j]);
-      x_[j].noalias() -= W_[j] * x_[j + 1];
-    }
-    // unscale: x_q = jac_q z_q / s^q
-    for (int j = 0; j <= K; ++j) {
-      x_[j] = (jac_[j].head(m).asDiagonal() * x_[j]).eval();
-      double inv = 1.0;
-      for (int q = 0; q < m; ++q, inv /= scale_[j]) x_[j].row(q) *= inv;
-      // fixed values exactly as given (the pinned rows reproduce them up to rounding)
-      const auto& vc = pb.vertices[j];
-      for (int q = 0; q < m; ++q)
-        if (vc.is_fixed(q)) x_[j].row(q) = vc.value.col(q).transpose();
-    }
-    return Result::success();
   }
 
   /// x_j (m x D): derivatives 0..m-1 of the solution at vertex j (after a successful solve).
@@ -399,44 +301,203 @@ class BandedMinDerivativeSolver {
 
   /// J of the last solution for durations T.
   [[nodiscard]] double cost(const std::vector<double>& T) const noexcept {
-    double J = 0.0;
-    for (int i = 0; i < K_; ++i) J += segment_cost(i, T[i], 0);
+    double J = 0.0, g = 0.0;
+    for (int i = 0; i < K_; ++i) {
+      segment_cost(i, T[i], J, g, false);
+    }
     return J;
   }
 
   /// dJ/dT_i of the last solution (analytic, envelope theorem), written to grad[0..K-1].
   void cost_gradient(const std::vector<double>& T, double* grad) const noexcept {
-    for (int i = 0; i < K_; ++i) grad[i] = segment_cost(i, T[i], 1);
+    for (int i = 0; i < K_; ++i) {
+      double J = 0.0, g = 0.0;
+      segment_cost(i, T[i], J, g, true);
+      grad[i] = g;
+    }
   }
 
  private:
-  // which = 0: J_i; which = 1: dJ_i/dT_i
-  [[nodiscard]] double segment_cost(int i, double T, int which) const noexcept {
-    const int m = tables_.m, r = tables_.r;
-    double pw[2 * kM];  // T^q for q = 0..2m-2 relative powers
-    double tp = 1.0;
-    for (int q = 0; q < 2 * m - 1; ++q, tp *= T) pw[q] = tp;
-    const double base = std::pow(T, 1 - 2 * r);
-    double J = 0.0;
-    for (int a = 0; a < 2 * m; ++a) {
-      const int qa = detail::hermite_order(a, m);
-      const auto xa = (a < m ? x_[i].row(qa) : x_[i + 1].row(qa));
-      for (int b = 0; b < 2 * m; ++b) {
-        const int qb = detail::hermite_order(b, m);
-        const auto xb = (b < m ? x_[i].row(qb) : x_[i + 1].row(qb));
-        double f = tables_.Qn(a, b) * base * pw[qa + qb];
-        if (which == 1) f *= static_cast<double>(1 - 2 * r + qa + qb) / T;
-        J += f * xa.dot(xb);
+  static double ipow(double x, int n) noexcept {
+    double r = 1.0;
+    for (int k = 0; k < n; ++k) r *= x;
+    return r;
+  }
+
+  // J_i = c sum_ab Qn_ab X~_a . X~_b with X~_a = T^{q_a} x_a, c = T^{1-2r};
+  // dJ_i/dT = ((1 - 2r) J_i + 2 c sum_ab q_a Qn_ab X~_a . X~_b) / T.
+  void segment_cost(int i, double T, double& J, double& g, bool grad) const noexcept {
+    switch (tables_.m) {
+      case 1: segment_cost_fixed<1>(i, T, J, g, grad); break;
+      case 2: segment_cost_fixed<2>(i, T, J, g, grad); break;
+      case 3: segment_cost_fixed<3>(i, T, J, g, grad); break;
+      case 4: segment_cost_fixed<4>(i, T, J, g, grad); break;
+      case 5: segment_cost_fixed<5>(i, T, J, g, grad); break;
+      default: segment_cost_fixed<6>(i, T, J, g, grad); break;
+    }
+  }
+  template <int M>
+  void segment_cost_fixed(int i, double T, double& J, double& g, bool grad) const noexcept {
+    const int r = tables_.r;
+    Eigen::Matrix<double, 2 * M, D> X;
+    double tq = 1.0;
+    for (int q = 0; q < M; ++q, tq *= T) {
+      X.row(q) = tq * x_[i].row(q);
+      X.row(M + q) = tq * x_[i + 1].row(q);
+    }
+    const Eigen::Matrix<double, 2 * M, 2 * M> Q = tables_.Qn.topLeftCorner(2 * M, 2 * M);
+    const Eigen::Matrix<double, 2 * M, D> QX = Q * X;
+    const double c = 1.0 / ipow(T, 2 * r - 1);
+    const double Ji = c * X.cwiseProduct(QX).sum();
+    J += Ji;
+    if (grad) {
+      double s = 0.0;
+      for (int a = 0; a < 2 * M; ++a) s += (a < M ? a : a - M) * X.row(a).dot(QX.row(a));
+      g = ((1 - 2 * r) * Ji + 2.0 * c * s) / T;
+    }
+  }
+
+  template <int M>
+  Result solve_fixed(const MinDerivativeProblem<D>& pb) {
+    using MM = Eigen::Matrix<double, M, M>;
+    using MD = Eigen::Matrix<double, M, D>;
+    using VM = Eigen::Matrix<double, M, 1>;
+    const int K = pb.num_segments();
+    const int r = tables_.r;
+    K_ = K;
+    const MM Qss = tables_.Qn.topLeftCorner(M, M);
+    const MM Qse = tables_.Qn.block(0, M, M, M);
+    const MM Qee = tables_.Qn.block(M, M, M, M);
+    auto Dm = [&](int j) { return Eigen::Map<MM>(diag_[j].data()); };
+    auto Bm = [&](int j) { return Eigen::Map<MM>(off_[j].data()); };
+    auto Wm = [&](int j) { return Eigen::Map<MM>(W_[j].data()); };
+    auto Rm = [&](int j) { return Eigen::Map<MD>(rhs_[j].data()); };
+    auto Fm = [&](int j) { return Eigen::Map<MD>(fixedv_[j].data()); };
+    auto Xm = [&](int j) { return Eigen::Map<MD>(x_[j].data()); };
+    // vertex scaling s_j (mean adjacent duration) and scaled fixed values z = s^q x
+    for (int j = 0; j <= K; ++j) {
+      double s = 0.0;
+      int c = 0;
+      if (j > 0) { s += pb.durations[j - 1]; ++c; }
+      if (j < K) { s += pb.durations[j]; ++c; }
+      scale_[j] = s / c;
+      diag_[j].resize(M, M);
+      off_[j].resize(M, M);
+      W_[j].resize(M, M);
+      rhs_[j].resize(M, D);
+      fixedv_[j].resize(M, D);
+      x_[j].resize(M, D);
+      Dm(j).setZero();
+      const auto& vc = pb.vertices[j];
+      auto F = Fm(j);
+      double sq = 1.0;
+      for (int q = 0; q < M; ++q, sq *= scale_[j])
+        F.row(q) = vc.is_fixed(q) ? Eigen::Matrix<double, 1, D>(sq * vc.value.col(q).transpose())
+                                  : Eigen::Matrix<double, 1, D>::Zero();
+    }
+    // assemble: segment i couples vertices i, i+1
+    for (int i = 0; i < K; ++i) {
+      const double T = pb.durations[i];
+      const double c = 1.0 / ipow(T, 2 * r - 1);
+      VM ps, pe;
+      double a = 1.0, b = 1.0;
+      const double rs = T / scale_[i], re = T / scale_[i + 1];
+      for (int q = 0; q < M; ++q, a *= rs, b *= re) { ps(q) = a; pe(q) = b; }
+      Dm(i).noalias() += c * (ps * ps.transpose()).cwiseProduct(Qss);
+      Dm(i + 1).noalias() += c * (pe * pe.transpose()).cwiseProduct(Qee);
+      Bm(i).noalias() = c * (ps * pe.transpose()).cwiseProduct(Qse);
+    }
+    // fixed derivatives to the right-hand side; pin their rows (unit diagonal)
+    for (int j = 0; j <= K; ++j) {
+      auto R = Rm(j);
+      R.noalias() = -Dm(j) * Fm(j);
+      if (j > 0) R.noalias() -= Bm(j - 1).transpose() * Fm(j - 1);
+      if (j < K) R.noalias() -= Bm(j) * Fm(j + 1);
+    }
+    for (int j = 0; j <= K; ++j) {
+      const std::uint32_t mask = pb.vertices[j].fixed;
+      auto Dj = Dm(j);
+      auto R = Rm(j);
+      for (int q = 0; q < M; ++q) {
+        if (!((mask >> q) & 1u)) continue;
+        Dj.row(q).setZero();
+        Dj.col(q).setZero();
+        Dj(q, q) = 1.0;
+        R.row(q) = Fm(j).row(q);
+        if (j < K) Bm(j).row(q).setZero();
+        if (j > 0) Bm(j - 1).col(q).setZero();
       }
     }
-    return J;
+    // Jacobi equilibration (unit diagonal): segment weights T^{1-2r} differ by orders of
+    // magnitude between short and long segments; the pivot test below is then scale-free.
+    for (int j = 0; j <= K; ++j) {
+      for (int q = 0; q < M; ++q) {
+        const double d = Dm(j)(q, q);
+        if (!(d > 0.0) || !std::isfinite(d))
+          return Result::error(Status::NumericalIssue,
+                               "cost has no unique minimum at vertex %d (derivative %d does not enter J)", j, q);
+        jac_[j](q) = 1.0 / std::sqrt(d);
+      }
+    }
+    for (int j = 0; j <= K; ++j) {
+      const auto Sj = jac_[j].template head<M>().asDiagonal();
+      Dm(j) = Sj * Dm(j) * Sj;
+      Rm(j) = Sj * Rm(j);
+      if (j < K) Bm(j) = Sj * Bm(j) * jac_[j + 1].template head<M>().asDiagonal();
+    }
+    // block Cholesky / Thomas: S_0 = D_0; W_j = S_j^-1 B_j; S_{j+1} = D_{j+1} - B_j^T W_j
+    for (int j = 0; j <= K; ++j) {
+      auto L = Dm(j);
+      if (!chol_inplace<M>(L))
+        return Result::error(Status::NumericalIssue,
+                             "cost has no unique minimum at vertex %d: fix more derivatives", j);
+      const auto Lt = L.template triangularView<Eigen::Lower>();
+      Lt.solveInPlace(Rm(j));  // y_j = L_j^-1 rhs_j (forward half)
+      if (j < K) {
+        auto W = Wm(j);
+        W = Bm(j);
+        Lt.solveInPlace(W);  // W = L^-1 B  (so B^T S^-1 B = W^T W)
+        Dm(j + 1).noalias() -= W.transpose() * W;
+        Rm(j + 1).noalias() -= W.transpose() * Rm(j);
+      }
+    }
+    // back substitution: L_j^T x_j = y_j - W_j x_{j+1}
+    for (int j = K; j >= 0; --j) {
+      auto X = Xm(j);
+      X = Rm(j);
+      if (j < K) X.noalias() -= Wm(j) * Xm(j + 1);
+      Dm(j).template triangularView<Eigen::Lower>().transpose().solveInPlace(X);
+    }
+    // unscale: x_q = jac_q z_q / s^q; fixed values exactly as given
+    for (int j = 0; j <= K; ++j) {
+      auto X = Xm(j);
+      const auto& vc = pb.vertices[j];
+      double inv = 1.0;
+      for (int q = 0; q < M; ++q, inv /= scale_[j]) {
+        if (vc.is_fixed(q)) X.row(q) = vc.value.col(q).transpose();
+        else X.row(q) *= jac_[j](q) * inv;
+      }
+      if (!X.allFinite()) return Result::error(Status::NumericalIssue, "non-finite vertex state at %d", j);
+    }
+    return Result::success();
   }
-  template <typename L, typename V>
-  static bool pivots_ok(const L& llt, const V& d0) noexcept {
-    const auto& Lm = llt.matrixLLT();
-    for (Eigen::Index k = 0; k < Lm.rows(); ++k) {
-      const double d = Lm(k, k);
-      if (!std::isfinite(d) || !(d * d > 1e-11 * d0(k))) return false;
+
+  // In-place lower Cholesky of a unit-diagonal SPD block; fails when a pivot drops below 1e-11
+  // of its (unit) original diagonal: the cost is then (numerically) not strictly convex.
+  template <int M, typename A>
+  static bool chol_inplace(A& a) noexcept {
+    for (int j = 0; j < M; ++j) {
+      double s = a(j, j);
+      for (int k = 0; k < j; ++k) s -= a(j, k) * a(j, k);
+      if (!(s > 1e-11) || !std::isfinite(s)) return false;
+      const double l = std::sqrt(s);
+      a(j, j) = l;
+      const double il = 1.0 / l;
+      for (int i = j + 1; i < M; ++i) {
+        double t = a(i, j);
+        for (int k = 0; k < j; ++k) t -= a(i, k) * a(j, k);
+        a(i, j) = t * il;
+      }
     }
     return true;
   }
@@ -444,9 +505,8 @@ class BandedMinDerivativeSolver {
   MinDerivativeSettings settings_{};
   HermiteTables tables_;
   std::vector<Block> diag_, off_, W_;
-  std::vector<Eigen::LLT<Block>> llt_;
   std::vector<Rhs> rhs_, x_, fixedv_;
-  std::vector<Eigen::Matrix<double, kM, 1>> orig_diag_, jac_;
+  std::vector<Eigen::Matrix<double, kM, 1>> jac_;
   std::vector<double> scale_;
   int capacity_ = 0;
   int K_ = 0;
