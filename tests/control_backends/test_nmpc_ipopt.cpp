@@ -197,15 +197,16 @@ TEST(IpoptNmpc, SoftBoundsAndRatePenaltyHaveAValidKktCertificate) {
     ocp.soft_weight.setZero();
     ocp.soft_lower.setConstant(-std::numeric_limits<double>::infinity());
     ocp.soft_upper.setConstant(std::numeric_limits<double>::infinity());
-    // a box that cuts through the reference (so the penalty is active), a floor under x0
-    const Eigen::Vector3d ref_end = ocp.terminal_reference().head<3>();
-    Eigen::Vector3d lo = x0.head<3>().cwiseMin(ref_end) - Eigen::Vector3d::Constant(5.0);
-    Eigen::Vector3d hi = x0.head<3>().cwiseMax(ref_end) + Eigen::Vector3d::Constant(5.0);
-    // cut the x axis 1 m short of the reference's end point: the penalty must be active
-    if (ref_end.x() >= x0.x())
-      hi.x() = ref_end.x() - 1.0, lo.x() = std::min(lo.x(), hi.x() - 1.0);
-    else
-      lo.x() = ref_end.x() + 1.0, hi.x() = std::max(hi.x(), lo.x() + 1.0);
+    ocp.rate_weight.setZero();
+    // a box that cuts the unconstrained optimum 0.3 m short of its largest x (so the penalty is
+    // active at the constrained optimum), wide in y and z
+    IpoptOcpSolver free_solver(ocp);
+    ASSERT_EQ(free_solver.solve(x0).status, Status::Converged);
+    double x_max = -1e9;
+    for (int k = 1; k <= ocp.horizon(); ++k) x_max = std::max(x_max, free_solver.state(k).x());
+    Eigen::Vector3d lo = x0.head<3>() - Eigen::Vector3d::Constant(30.0);
+    Eigen::Vector3d hi = x0.head<3>() + Eigen::Vector3d::Constant(30.0);
+    hi.x() = x_max - 0.3;
     ocp.set_soft_position_box(lo, hi, 200.0);
     ocp.rate_weight = (p % 2 == 0) ? Input(20.0, 20.0, 0.5) : Input::Zero();
     ocp.u_prev = ocp.model.hover_input();
