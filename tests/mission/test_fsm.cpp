@@ -278,12 +278,13 @@ TEST(GuidanceTest, FollowShortRangeKeepsStandoffBehindAndBelow) {
   EXPECT_NEAR(g.follow_short_range(in).max_speed, 6.0 + gs.closing_speed_near, 1e-9);
 }
 
-TEST(GuidanceTest, ChaseCatchEndsOnTheBallWithLowRelativeSpeed) {
+TEST(GuidanceTest, ChaseClosesLevelFromBehindAtTheClosingSpeed) {
   GuidanceSettings gs;
   ChaseStrategy chase;
   GuidanceInput in;
   in.ball.valid = true;
   in.ball.age_s = 0.0;
+  in.ball.position_sigma = 0.1;
   in.ball.position = {10, 0, 10};
   in.ball.velocity = {8, 0, 0};
   in.target = in.ball;
@@ -294,32 +295,45 @@ TEST(GuidanceTest, ChaseCatchEndsOnTheBallWithLowRelativeSpeed) {
   chase.begin(in, gs, plan);
   EXPECT_NEAR(plan.start_back, 4.0, 1e-9);
   EXPECT_NEAR(plan.start_below, 1.2, 1e-9);
-  // at t = 0 the goal is the current pose; at T the gripper is on the ball
-  Goal g0 = chase.goal(in, gs, plan);
+  // t = 0: the goal is the current pose, at the ball's velocity
+  const Goal g0 = chase.goal(in, gs, plan);
   EXPECT_LT((g0.position - in.position).norm(), 1e-9);
-  GuidanceInput later = in;
-  later.time_s = gs.catch_duration;
-  later.ball.position += in.ball.velocity * gs.catch_duration;
-  Goal g1 = chase.goal(later, gs, plan);
-  const Eigen::Vector3d grip = g1.position + Eigen::Vector3d(0, 0, gs.gripper_height);
-  EXPECT_LT((grip - later.ball.position).head<2>().norm(), 1e-9);
-  EXPECT_NEAR(grip.z() - later.ball.position.z(), gs.catch_rise * gs.catch_duration * 0.4 /
-                                                      (0.4 * gs.catch_duration + gs.catch_overshoot_s),
-              1e-9);
-  EXPECT_LT((g1.velocity - in.ball.velocity).norm(), 1e-9);  // relative speed -> 0 at the end
-  // halfway the relative closing speed is the peak of the quintic: 1.875 d0 / T
-  GuidanceInput mid = in;
-  mid.time_s = gs.catch_duration / 2;
-  Goal gm = chase.goal(mid, gs, plan);
-  EXPECT_NEAR((gm.velocity - in.ball.velocity).x(), 1.875 * 4.0 / gs.catch_duration, 1e-9);
-  EXPECT_FALSE(chase.finished(later, gs, plan));
-  later.time_s = gs.catch_duration + gs.catch_overshoot_s + 0.01;
-  EXPECT_TRUE(chase.finished(later, gs, plan));
-  // when the ball leaves the field of view the plan predicts it
-  GuidanceInput blind = mid;
+  EXPECT_LT((g0.velocity - in.ball.velocity).norm(), 1e-9);
+  // after the ramp the relative velocity along the motion is the closing speed
+  auto at = [&](double t) {
+    GuidanceInput x = in;
+    x.time_s = t;
+    x.ball.position += in.ball.velocity * t;
+    return x;
+  };
+  const double tr = gs.catch_closing_ramp, vc = gs.catch_closing_speed;
+  const Goal g1 = chase.goal(at(tr + 0.1), gs, plan);
+  EXPECT_NEAR(g1.velocity.x() - 8.0, vc, 1e-9);
+  // level with the ball (cage centre at the ball's height) once within L behind it
+  const double t_level = tr + (4.0 - gs.catch_level_distance - 0.5 * vc * tr) / vc;
+  const GuidanceInput xl = at(t_level + 0.05);
+  const Goal gl = chase.goal(xl, gs, plan);
+  EXPECT_NEAR(gl.position.z() + gs.gripper_height, xl.ball.position.z() + gs.catch_level_offset, 1e-9);
+  EXPECT_LT(xl.ball.position.x() - gl.position.x(), gs.catch_level_distance);
+  // passes through the ball, then the attempt is over (a miss) 0.6 m past it
+  const double t_at = tr + (4.0 - 0.5 * vc * tr) / vc;
+  const GuidanceInput xa = at(t_at);
+  EXPECT_NEAR(chase.goal(xa, gs, plan).position.x(), xa.ball.position.x(), 1e-9);
+  EXPECT_FALSE(chase.finished(at(t_at), gs, plan));
+  EXPECT_TRUE(chase.finished(at(t_at + gs.catch_pass_distance / vc + 0.01), gs, plan));
+  // the ball out of view: the plan keeps flying the prediction, then gives up when stale
+  GuidanceInput blind = at(1.0);
   blind.ball.valid = false;
-  Goal gb = chase.goal(blind, gs, plan);
+  const Goal gb = chase.goal(blind, gs, plan);
   EXPECT_TRUE(gb.holds_plan);
+  blind.time_s = plan.last_ball_time_s + gs.catch_max_stale + 0.01;
+  EXPECT_TRUE(chase.finished(blind, gs, plan));
+  // feasibility: a hard turn forbids an attempt
+  GuidanceInput f = in;
+  f.position = follow_short_goal(in, gs).position;
+  EXPECT_TRUE(chase.feasible(f, gs));
+  f.target.acceleration = {0, 5, 0};
+  EXPECT_FALSE(chase.feasible(f, gs));
 }
 
 TEST(ReferenceTest, TracksAConstantVelocityGoalWithoutLag) {
