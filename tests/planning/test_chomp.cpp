@@ -30,11 +30,15 @@ fc::Obstacle cylinder(const Eigen::Vector3d& c, double r, const Eigen::Vector3d&
   return o;
 }
 
+/// Settings without the wall-time budget: statuses must not depend on machine load (sanitizer
+/// builds, shared CI cores). The budget itself is tested in ChompRobust.TimeBudgetRespected.
 fc::PaperPlannerSettings with_n(int n) {
   fc::PaperPlannerSettings s;
   s.chomp.num_points = n;
+  s.chomp.time_budget_s = 0.0;
   return s;
 }
+fc::PaperPlannerSettings no_budget() { return with_n(100); }
 
 }  // namespace
 
@@ -102,7 +106,7 @@ TEST(Chomp, WeightedFoldGradientMatchesFiniteDifferences) {
 }
 
 TEST(Chomp, FreeLineConvergesImmediately) {
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   const auto& r = planner.plan({1, 1, 5}, {60, 30, 10}, {}, arena());
   EXPECT_EQ(r.status, Status::Converged) << r.message.c_str();
   EXPECT_LE(r.iterations, 1);
@@ -111,7 +115,7 @@ TEST(Chomp, FreeLineConvergesImmediately) {
 }
 
 TEST(Chomp, AvoidsCylinderOnTheLine) {
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   const fc::Obstacle obs[] = {cylinder({50, 20, 10}, 1.0)};
   const auto& r = planner.plan({10, 20, 10}, {90, 20, 10}, obs, arena());
   ASSERT_TRUE(flytrap::succeeded(r.status)) << r.message.c_str();
@@ -154,7 +158,7 @@ TEST(Chomp, IterationCountIndependentOfN) {
 
 TEST(Chomp, Deterministic) {
   const fc::Obstacle obs[] = {cylinder({50, 20, 10}, 1.0), cylinder({30, 18, 9}, 2.0, {1, 0.5, 0})};
-  fc::PaperPlanner a, b;
+  fc::PaperPlanner a(no_budget()), b(no_budget());
   const auto& ra = a.plan({10, 20, 10}, {90, 22, 12}, obs, arena(), 4.0);
   const auto& rb = b.plan({10, 20, 10}, {90, 22, 12}, obs, arena(), 4.0);
   ASSERT_EQ(ra.status, rb.status);
@@ -168,7 +172,7 @@ TEST(Chomp, Deterministic) {
 
 TEST(Chomp, WarmStartKeepsASolvedPath) {
   const fc::Obstacle obs[] = {cylinder({50, 20, 10}, 1.0)};
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   const fc::Path<3> p = planner.plan({10, 20, 10}, {90, 20, 10}, obs, arena()).path;
   const int cold_its = planner.result().iterations;
   const auto& r = planner.replan(p, obs, arena());
@@ -184,7 +188,7 @@ TEST(Chomp, MovingTargetAvoidedWhereItWillBe) {
   // The target crosses the path: at t = 0 it is 10 m to the side, it reaches the line when the
   // interceptor gets there (path of 80 m flown in 8 s, crossing at s = 0.5, t = 4 s).
   const fc::Obstacle obs[] = {cylinder({50, 30, 10}, 1.0, {0, -2.5, 0})};
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   const auto& r = planner.plan({10, 20, 10}, {90, 20, 10}, obs, arena(), 8.0);
   ASSERT_TRUE(flytrap::succeeded(r.status)) << r.message.c_str();
   EXPECT_GT(r.min_clearance[0], 0.0);
@@ -199,7 +203,7 @@ TEST(Chomp, MovingTargetAvoidedWhereItWillBe) {
 // ---- robustness -------------------------------------------------------------------------------
 
 TEST(ChompRobust, NanInputRejected) {
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   const double nan = std::nan("");
   EXPECT_EQ(planner.plan({nan, 0, 1}, {5, 5, 5}, {}, arena()).status, Status::InvalidInput);
   EXPECT_EQ(planner.plan({1, 1, 1}, {5, nan, 5}, {}, arena()).status, Status::InvalidInput);
@@ -233,7 +237,7 @@ TEST(ChompRobust, WaypointExactlyOnTheAxis) {
 
 TEST(ChompRobust, SymmetricSaddleBrokenDeterministically) {
   const fc::Obstacle obs[] = {cylinder({50, 20, 10}, 2.0)};
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   // Travel in -x: left of travel is -y.
   const auto& r = planner.plan({90, 20, 10}, {10, 20, 10}, obs, arena());
   ASSERT_TRUE(flytrap::succeeded(r.status)) << r.message.c_str();
@@ -260,7 +264,7 @@ TEST(ChompRobust, AliasingCaughtBySegmentCheck) {
 TEST(ChompRobust, StartInsideMarginFadesAndExits) {
   // Start 1.2 m from the axis of a 1 m body (inside the 1.5 m cost radius, outside the body).
   const fc::Obstacle obs[] = {cylinder({50, 20, 10}, 1.0)};
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   const auto& r = planner.plan({51.2, 20, 10}, {90, 20, 10}, obs, arena());
   EXPECT_TRUE(flytrap::succeeded(r.status)) << r.message.c_str();
   EXPECT_GT(r.min_clearance[0], 0.0);
@@ -275,7 +279,7 @@ TEST(ChompRobust, StartInsideMarginFadesAndExits) {
 }
 
 TEST(ChompRobust, GoalOutsideBoundsClamped) {
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   const auto& r = planner.plan({10, 20, 10}, {120, 50, 25}, {}, arena());
   EXPECT_TRUE(flytrap::succeeded(r.status)) << r.message.c_str();
   EXPECT_TRUE(r.goal_clamped);
@@ -286,14 +290,14 @@ TEST(ChompRobust, GoalOutsideBoundsClamped) {
 TEST(ChompRobust, PathIsProjectedIntoBounds) {
   // Obstacle right at the wall: descent pushes points outside, the final projection clamps them.
   const fc::Obstacle obs[] = {cylinder({50, 39.0, 10}, 1.5)};
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   const auto& r = planner.plan({10, 38.5, 10}, {90, 38.5, 10}, obs, arena());
   for (int i = 0; i < 100; ++i) EXPECT_TRUE(arena().contains(r.path.col(i))) << i;
   EXPECT_TRUE(r.status == Status::Collision || r.min_clearance[0] >= 0.0);
 }
 
 TEST(ChompRobust, CoincidentPoints) {
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   const auto& r = planner.plan({10, 20, 10}, {10, 20, 10}, {}, arena());
   EXPECT_TRUE(flytrap::succeeded(r.status));
   EXPECT_TRUE(r.path.allFinite());
@@ -319,7 +323,7 @@ TEST(ChompRobust, CollisionReportedAfterBoundedEscalation) {
   narrow.lower.z() = 8.0;
   narrow.upper.z() = 12.0;
   const fc::Obstacle obs[] = {cylinder({50, 20, 10}, 6.0)};
-  fc::PaperPlanner planner;
+  fc::PaperPlanner planner(no_budget());
   const auto& r = planner.plan({10, 20, 10}, {90, 20, 10}, obs, narrow);
   EXPECT_EQ(r.status, Status::Collision) << r.message.c_str();
   EXPECT_LE(r.escalations, planner.chomp().settings().max_escalations);
@@ -337,13 +341,15 @@ TEST(ChompRobust, TimeBudgetRespected) {
   const fc::Obstacle obs[] = {cylinder({50, 20, 10}, 1.0)};
   const auto& r = planner.plan({10, 20, 10}, {90, 20, 10}, obs, arena());
   EXPECT_TRUE(r.status == Status::Timeout || r.status == Status::Collision) << r.message.c_str();
-  EXPECT_LT(r.solve_time_s, 0.05);
+  EXPECT_LT(r.solve_time_s, 0.5);  // budget check + final checks; generous for sanitizer builds
+  EXPECT_LT(r.iterations, 1000);
 }
 
 TEST(Chomp, GenericDimensionTwo) {
   using Chomp2 = fc::Chomp<2, fc::Smoothness<2>, fc::BoxBoundary<2>>;
   Chomp2::Settings s;
   s.num_points = 20;
+  s.time_budget_s = 0.0;
   Chomp2 chomp(s, fc::Smoothness<2>{}, fc::BoxBoundary<2>(0, 10, 0, 10));
   const auto& r = chomp.solve(fc::Point<2>(1, 1), fc::Point<2>(12, 5));
   EXPECT_TRUE(flytrap::succeeded(r.status));

@@ -21,6 +21,7 @@ TEST(ChompRealtime, SolveAllocatesNothing) {
   for (int n : {50, 100, 400}) {
     fc::PaperPlannerSettings s;
     s.chomp.num_points = n;
+    s.chomp.time_budget_s = 0.0;  // statuses independent of machine load
     fc::PaperPlanner planner(s);
     fc::Bounds b;
     b.lower = {0, 0, 0};
@@ -59,6 +60,7 @@ TEST(ChompRealtime, GenericChompAllocatesNothing) {
   using C = fc::Chomp<3, fc::Smoothness<3>, fc::HingeObstacles, fc::AltitudeBand>;
   C::Settings s;
   s.num_points = 64;
+  s.time_budget_s = 0.0;
   C chomp(s);
   fc::Obstacle o;
   o.center = {5, 0.2, 2};

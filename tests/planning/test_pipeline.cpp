@@ -47,13 +47,19 @@ double fine_clearance(const fc::TrajectoryPipelineResult& r,
   return best;
 }
 
+fc::PaperPlannerSettings no_budget() {
+  fc::PaperPlannerSettings s;
+  s.chomp.time_budget_s = 0.0;  // statuses independent of machine load
+  return s;
+}
+
 }  // namespace
 
 TEST(PathToTrajectory, FreeLineUsesPaperSegmentTimes) {
   for (double f_v : {1.0, 4.0}) {
     fc::TrajectoryPipelineSettings ts;
     ts.plan.f_v = f_v;
-    fc::PaperTrajectoryPlanner planner({}, ts);
+    fc::PaperTrajectoryPlanner planner(no_budget(), ts);
     const auto& r = planner.plan({10, 20, 10}, {40, 20, 12}, {}, arena());
     ASSERT_EQ(r.status, Status::Ok) << r.message.c_str();
     // Straight 30.07 m path: Douglas-Peucker keeps the ends, the 10 m rule splits it in 4.
@@ -76,14 +82,14 @@ TEST(PathToTrajectory, FreeLineUsesPaperSegmentTimes) {
   fc::TrajectoryPipelineSettings slow, fast;
   slow.plan.f_v = 1.0;
   fast.plan.f_v = 4.0;
-  fc::PaperTrajectoryPlanner ps({}, slow), pf({}, fast);
+  fc::PaperTrajectoryPlanner ps(no_budget(), slow), pf(no_budget(), fast);
   const double t_slow = ps.plan({10, 20, 10}, {90, 25, 12}, {}, arena()).duration;
   const double t_fast = pf.plan({10, 20, 10}, {90, 25, 12}, {}, arena()).duration;
   EXPECT_GT(t_slow, t_fast);
 }
 
 TEST(PathToTrajectory, AroundACylinderFeasibleAndClear) {
-  fc::PaperTrajectoryPlanner planner;
+  fc::PaperTrajectoryPlanner planner(no_budget());
   const fc::Obstacle obs[] = {cylinder({50, 20, 10}, 1.0)};
   const auto& r = planner.plan({10, 20, 10}, {90, 20, 10}, obs, arena());
   ASSERT_EQ(r.status, Status::Ok) << r.message.c_str();
@@ -101,10 +107,10 @@ TEST(PathToTrajectory, AroundACylinderFeasibleAndClear) {
 }
 
 TEST(PathToTrajectory, MovingTargetClearedOnTheTrajectoryClock) {
-  fc::PaperTrajectoryPlanner planner;
+  fc::PaperTrajectoryPlanner planner(no_budget());
   // Crosses the straight line at about the time the interceptor would be there.
   fc::TrajectoryPipelineSettings ts;
-  fc::PaperTrajectoryPlanner probe({}, ts);
+  fc::PaperTrajectoryPlanner probe(no_budget(), ts);
   const double t_line = probe.plan({10, 20, 10}, {90, 20, 10}, {}, arena()).duration;
   const fc::Obstacle obs[] = {cylinder({50, 20 + 0.5 * t_line * 2.0, 10}, 1.0, {0, -2.0, 0})};
   const auto& r = planner.plan({10, 20, 10}, {90, 20, 10}, obs, arena());
@@ -125,7 +131,7 @@ TEST(PathToTrajectory, MovingTargetClearedOnTheTrajectoryClock) {
 }
 
 TEST(PathToTrajectory, BadInput) {
-  fc::PaperTrajectoryPlanner planner;
+  fc::PaperTrajectoryPlanner planner(no_budget());
   EXPECT_EQ(planner.plan({std::nan(""), 0, 0}, {1, 1, 1}, {}, arena()).status,
             Status::InvalidInput);
   EXPECT_EQ(planner.plan({5, 5, 5}, {5, 5, 5}, {}, arena()).status, Status::InvalidInput);
