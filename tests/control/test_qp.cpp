@@ -1,5 +1,7 @@
 // Oracle: the Riccati / primal-dual active-set QP of one Gauss-Newton iteration against a dense
-// KKT solve of the same QP, with and without active input bounds; QP KKT residuals asserted.
+// KKT solve of the same QP, with and without active input bounds, with and without the input-rate
+// penalty (whose terms the dense oracle assembles itself from the OCP: coupling blocks between
+// du_k and du_{k-1}); QP KKT residuals asserted.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
@@ -19,7 +21,8 @@ struct DenseQp {
 };
 
 // Dense KKT solve of the solver's QP with its final active set imposed as equalities.
-DenseQp dense_solve(const RtiSolver& s, const Eigen::Matrix<double, 9, 1>& d0, int* n_fixed) {
+DenseQp dense_solve(const RtiSolver& s, const TrackingOcp& ocp, const Eigen::Matrix<double, 9, 1>& d0,
+                    int* n_fixed) {
   const int N = s.horizon();
   const int nxz = NX * (N + 1), nz = nxz + NU * N;
   int nf = 0;
@@ -39,6 +42,19 @@ DenseQp dense_solve(const RtiSolver& s, const Eigen::Matrix<double, 9, 1>& d0, i
     H.block(xi(k), ui(k), NX, NU) = st.S.transpose();
     g.segment(xi(k), NX) = st.q;
     g.segment(ui(k), NU) = st.r;
+  }
+  // input-rate penalty 1/2 ||u_k + du_k - u_{k-1} - du_{k-1}||^2_Rd, u_{-1} = ocp.u_prev (du_{-1} = 0)
+  const Eigen::Matrix3d Rd = ocp.rate_weight.asDiagonal();
+  for (int k = 0; k < N; ++k) {
+    const Eigen::Vector3d d = s.input(k) - (k == 0 ? ocp.u_prev : s.input(k - 1));
+    H.block(ui(k), ui(k), NU, NU) += Rd;
+    g.segment(ui(k), NU) += Rd * d;
+    if (k > 0) {
+      H.block(ui(k - 1), ui(k - 1), NU, NU) += Rd;
+      H.block(ui(k), ui(k - 1), NU, NU) -= Rd;
+      H.block(ui(k - 1), ui(k), NU, NU) -= Rd;
+      g.segment(ui(k - 1), NU) -= Rd * d;
+    }
   }
   H.block(xi(N), xi(N), NX, NX) = s.qp_terminal().Q;
   g.segment(xi(N), NX) = s.qp_terminal().q;
@@ -75,6 +91,7 @@ struct Case {
   double tilt_deg;
   double step;
   bool expect_active;
+  bool rate = false;
 };
 
 class RiccatiVsDense : public ::testing::TestWithParam<Case> {};
@@ -86,6 +103,10 @@ TEST_P(RiccatiVsDense, SameSolutionAndKktHolds) {
   for (int trial = 0; trial < 6; ++trial) {
     TrackingOcp ocp(12, 0.1);
     ocp.set_tilt_limit(c.tilt_deg * M_PI / 180.0);
+    if (c.rate) {
+      ocp.rate_weight << 20.0 + 5.0 * trial, 10.0, 0.5 * (1 + trial % 3);
+      ocp.u_prev << 0.05 * n01(rng), 0.05 * n01(rng), 9.81 + 0.3 * n01(rng);
+    }
     if (c.expect_active) {
       ocp.u_min(2) = 8.0;
       ocp.u_max(2) = 11.5;
@@ -114,7 +135,7 @@ TEST_P(RiccatiVsDense, SameSolutionAndKktHolds) {
     RtiSolver::State d0 = pert * 0.1 * RtiSolver::State::NullaryExpr([&] { return n01(rng); });
     ASSERT_EQ(solver.solve_qp(d0), flytrap::Status::Converged);
     int nf = 0;
-    const DenseQp dq = dense_solve(solver, d0, &nf);
+    const DenseQp dq = dense_solve(solver, ocp, d0, &nf);
     if (c.expect_active) EXPECT_GT(nf, 0);
     else EXPECT_EQ(nf, 0);
     const int N = 12, nxz = NX * (N + 1);
@@ -135,6 +156,14 @@ TEST_P(RiccatiVsDense, SameSolutionAndKktHolds) {
       Eigen::Matrix<double, 9, 1> rx = st.Q * st.dx + st.S.transpose() * st.du + st.q +
                                        st.A.transpose() * lam_next - st.lambda;
       Eigen::Matrix<double, 3, 1> gu = st.S * st.dx + st.R * st.du + st.r + st.B.transpose() * lam_next;
+      if (c.rate) {  // gradient of the rate terms of stages k and k + 1 w.r.t. du_k
+        const Eigen::Vector3d du_prev = k > 0 ? solver.qp_stage(k - 1).du : Eigen::Vector3d::Zero();
+        const Eigen::Vector3d u_prev = k > 0 ? solver.input(k - 1) : ocp.u_prev;
+        gu += ocp.rate_weight.cwiseProduct(solver.input(k) + st.du - u_prev - du_prev);
+        if (k + 1 < N)
+          gu -= ocp.rate_weight.cwiseProduct(solver.input(k + 1) + solver.qp_stage(k + 1).du -
+                                             solver.input(k) - st.du);
+      }
       stat = std::max(stat, rx.cwiseAbs().maxCoeff());
       // the input gradient: zero on free components, g on fixed ones (nu = -g)
       for (int j = 0; j < NU; ++j) {
@@ -160,6 +189,7 @@ TEST_P(RiccatiVsDense, SameSolutionAndKktHolds) {
 
 INSTANTIATE_TEST_SUITE_P(Bounds, RiccatiVsDense,
                          ::testing::Values(Case{25.0, 0.05, false}, Case{25.0, 5.0, true},
-                                           Case{3.0, 8.0, true}));
+                                           Case{3.0, 8.0, true}, Case{25.0, 0.05, false, true},
+                                           Case{25.0, 5.0, true, true}, Case{3.0, 8.0, true, true}));
 
 }  // namespace

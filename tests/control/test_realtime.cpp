@@ -22,8 +22,7 @@ void set_refs(TrackingOcp& ocp, double t) {
   ocp.set_terminal_reference(NodeReference{r.p, r.v, r.a, 0.0});
 }
 
-TEST(RtiRealtime, PrepareFeedbackAndSqpDoNotAllocate) {
-  TrackingOcp ocp;
+void run_loop_without_allocation(TrackingOcp& ocp, bool rate) {
   RtiSolver solver(ocp);
   State x = State::Zero();
   x(0) = 10.0;
@@ -40,6 +39,7 @@ TEST(RtiRealtime, PrepareFeedbackAndSqpDoNotAllocate) {
     failures += !flytrap::usable(info.status);
     active += info.active_bounds;
     x = ocp.model.step(x, info.u, ocp.params(0), 0.01);
+    if (rate) ocp.u_prev = info.u;
   }
   // failure paths: NaN state, then recovery
   State bad = x;
@@ -52,6 +52,18 @@ TEST(RtiRealtime, PrepareFeedbackAndSqpDoNotAllocate) {
   EXPECT_EQ(guard.allocations(), 0u);
   EXPECT_EQ(failures, 0);
   EXPECT_GT(active, 0);  // the bound handling was exercised
+}
+
+TEST(RtiRealtime, PrepareFeedbackAndSqpDoNotAllocate) {
+  TrackingOcp ocp;
+  run_loop_without_allocation(ocp, false);
+}
+
+TEST(RtiRealtime, WithRatePenaltyDoNotAllocate) {
+  TrackingOcp ocp;
+  ocp.rate_weight << 20.0, 20.0, 1.0;
+  ocp.u_prev << 0.0, 0.0, ocp.model.params.gravity;
+  run_loop_without_allocation(ocp, true);
 }
 
 }  // namespace

@@ -65,28 +65,35 @@ TEST(RtiVsIpoptExtras, RatePenaltyMatchesIpoptOnSeededProblems) {
   EXPECT_GE(with_active, 3);
 }
 
-// The rate penalty does what it says: the first input moves toward u_prev as Rd grows, and the
-// solution with a tiny Rd is close to the one without the penalty (continuity of the optimum).
-TEST(RtiVsIpoptExtras, RatePenaltyPullsTheFirstInputTowardThePreviousCommand) {
+// The rate penalty does what it says: for min f + w g the optimal g is non-increasing in w, here
+// g = sum_k ||u_k - u_{k-1}||^2 (Rd = w I); a tiny w gives back the solution without the penalty.
+TEST(RtiVsIpoptExtras, RateTermDecreasesAsItsWeightGrows) {
   TrackingOcp ocp(20, 0.1);
   RtiSolver rti(ocp, tight_sqp());
   const State x0 = flytrap::test::random_problem(ocp, 99);
   ocp.u_prev << 0.1, -0.1, 9.0;
   ocp.rate_weight.setZero();
+  auto rate_sum = [&] {
+    double g = 0.0;
+    for (int k = 0; k < ocp.horizon(); ++k)
+      g += (rti.input(k) - (k == 0 ? ocp.u_prev : rti.input(k - 1))).squaredNorm();
+    return g;
+  };
   ASSERT_TRUE(rti.initialize(x0));
   ASSERT_EQ(rti.solve(x0).status, Status::Converged);
   const Input u_free = rti.input(0);
-  double last = (u_free - ocp.u_prev).norm();
+  const double g_free = rate_sum();
+  double last = g_free;
   for (double w : {1e-9, 1.0, 10.0, 100.0, 1000.0}) {
     ocp.rate_weight.setConstant(w);
     ASSERT_TRUE(rti.initialize(x0));
     ASSERT_EQ(rti.solve(x0).status, Status::Converged) << w;
-    const double dist = (rti.input(0) - ocp.u_prev).norm();
+    const double g = rate_sum();
     if (w == 1e-9) EXPECT_LT((rti.input(0) - u_free).cwiseAbs().maxCoeff(), 1e-6);
-    else EXPECT_LT(dist, last) << w;
-    last = dist;
+    EXPECT_LE(g, last * (1.0 + 1e-9)) << w;
+    last = g;
   }
-  EXPECT_LT(last, 0.05 * (u_free - ocp.u_prev).norm());
+  EXPECT_LT(last, 0.5 * g_free);
 }
 
 }  // namespace

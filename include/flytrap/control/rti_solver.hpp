@@ -28,8 +28,19 @@
 // the shifted previous plan's first input if it is finite, else hover; the command is always
 // finite and inside the input box.
 //
+// Input-rate penalty 1/2 ||u_k - u_{k-1}||^2_Rd (u_{-1} = ocp.u_prev): handled exactly by running
+// the same Riccati recursion on the augmented state z_k = [dx_k; du_{k-1}] (NX + NU):
+//   z_{k+1} = [A_k 0; 0 0] z_k + [B_k; I] du_k + [c_k; 0],   z_0 = [d0; 0]  (u_{-1} is data),
+//   stage cost of the QP in (z, du):  Q~ = diag(Q, Rd), S~ = [S, -Rd], R~ = R + Rd,
+//   q~ = [q; -Rd d_k], r~ = r + Rd d_k,  d_k = u_k - u_{k-1} (at the linearization point);
+// which is the Gauss-Newton model of the rate term, exact since it is already quadratic. The
+// un-augmented stage data (qp_stage) stay those of the tracking cost alone; the QP solution
+// (dx, du, the costates of the dynamics = the first NX costates of z, and the input gradient g,
+// which includes the rate terms) is copied back to them. When the rate weight is zero the plain
+// NX recursion is used. In the real-time loop set ocp.u_prev to the last applied command.
+//
 // Not supported yet by this solver (rejected with InvalidInput, handled by the backends through
-// TrackingOcp::cost): the input-rate penalty and the soft state bounds.
+// TrackingOcp::cost): the soft state bounds.
 
 #include <Eigen/Core>
 #include <algorithm>
@@ -82,6 +93,9 @@ class RtiSolver {
   using Input = Ocp::Input;
   using Stage = detail::RiccatiStage<NX, NU>;
   using Terminal = detail::RiccatiTerminal<NX>;
+  static constexpr int NZ = NX + NU;  ///< augmented state [dx_k; du_{k-1}] of the rate penalty
+  using StageAug = detail::RiccatiStage<NZ, NU>;
+  using TerminalAug = detail::RiccatiTerminal<NZ>;
 
   /// Binds to `ocp` (which must outlive the solver; its references and parameters may change
   /// between calls, its horizon may not) and allocates all storage.
@@ -93,6 +107,13 @@ class RtiSolver {
     lam_.assign(static_cast<std::size_t>(n + 1), State::Zero());
     nu_.assign(static_cast<std::size_t>(n), Input::Zero());
     stages_.resize(static_cast<std::size_t>(n));  // filled by linearize() before any use
+    aug_.resize(static_cast<std::size_t>(n));     // used only with the rate penalty
+    term_aug_.Q.setZero();
+    term_aug_.P.setZero();
+    term_aug_.q.setZero();
+    term_aug_.p.setZero();
+    term_aug_.dx.setZero();
+    term_aug_.lambda.setZero();
     term_.Q.setZero();
     term_.P.setZero();
     term_.q.setZero();
@@ -142,7 +163,7 @@ class RtiSolver {
     if (fed_back_ && settings_.shift_fraction > 0.0) shift(settings_.shift_fraction);
     fed_back_ = false;
     if (!linearize()) return fail_prepare("non-finite linearization");
-    if (!detail::riccati_backward<NX, NU>(stages_.data(), term_, N_, N_ - 1))
+    if (!backward(N_ - 1))
       return fail_prepare("Riccati factorization failed (reduced Hessian not positive definite)");
     prepared_ = true;
     return Result::success();
@@ -195,7 +216,7 @@ class RtiSolver {
         break;
       }
       // (the linearization at this iterate was done after the previous step)
-      if (it > 0 && !detail::riccati_backward<NX, NU>(stages_.data(), term_, N_, N_ - 1)) {
+      if (it > 0 && !backward(N_ - 1)) {
         fail(Status::NumericalIssue, "Riccati factorization failed", x0);
         return finish(watch);
       }
@@ -268,8 +289,6 @@ class RtiSolver {
     if (N_ < 1) return Result::error(Status::InvalidInput, "horizon N must be >= 1");
     if (ocp_->horizon() != N_)
       return Result::error(Status::InvalidInput, "OCP horizon changed from %d to %d", N_, ocp_->horizon());
-    if (ocp_->has_rate_penalty())
-      return Result::error(Status::InvalidInput, "RtiSolver does not support the input-rate penalty yet");
     if (ocp_->has_soft_bounds())
       return Result::error(Status::InvalidInput, "RtiSolver does not support soft state bounds yet");
     return ocp_->validate();
@@ -354,6 +373,9 @@ class RtiSolver {
     const auto& W = o.stage_weight;
     const double g = o.model.params.gravity;
     double kkt = 0.0;
+    const bool rate = o.has_rate_penalty();
+    const Input& Rd = o.rate_weight;
+    rate_ = rate;
     for (int k = 0; k < N_; ++k) {
       Stage& s = stages_[k];
       const State& x = xs_[k];
@@ -395,6 +417,12 @@ class RtiSolver {
       Input ru = s.r;
       ru.noalias() += s.B.transpose() * lam_[k + 1];
       ru += nu_[k];
+      if (rate) {
+        const Input d = u - (k == 0 ? o.u_prev : us_[k - 1]);
+        ru += Rd.cwiseProduct(d);
+        if (k + 1 < N_) ru -= Rd.cwiseProduct(us_[k + 1] - u);
+        fill_augmented(k, d);
+      }
       kkt = std::max(kkt, ru.cwiseAbs().maxCoeff());
       if (k > 0) {
         State rx = s.q - lam_[k];
@@ -420,6 +448,14 @@ class RtiSolver {
     term_.P = term_.Q;
     term_.p = term_.q;
     kkt = std::max(kkt, (term_.q - lam_[N_]).cwiseAbs().maxCoeff());
+    if (rate) {
+      term_aug_.Q.setZero();
+      term_aug_.Q.template topLeftCorner<NX, NX>() = term_.Q;
+      term_aug_.q.setZero();
+      term_aug_.q.template head<NX>() = term_.q;
+      term_aug_.P = term_aug_.Q;
+      term_aug_.p = term_aug_.q;
+    }
     kkt_ = kkt;
     return term_.q.allFinite() && std::isfinite(kkt);
   }
@@ -431,7 +467,7 @@ class RtiSolver {
     int sweeps = 0, changes_total = 0;
     Status st = Status::MaxIterations;
     for (int it = 0; it < settings_.max_qp_iterations; ++it) {
-      detail::riccati_forward<NX, NU>(stages_.data(), term_, N_, d0);
+      forward(d0);
       ++sweeps;
       if (!term_.dx.allFinite()) return Status::NumericalIssue;
       const bool one_at_a_time = changes_total >= 8;
@@ -474,17 +510,72 @@ class RtiSolver {
         st = Status::Timeout;
         break;
       }
-      if (!detail::riccati_backward<NX, NU>(stages_.data(), term_, N_, last_changed))
-        return Status::NumericalIssue;
+      if (!backward(last_changed)) return Status::NumericalIssue;
     }
     if (st != Status::Converged) {
       // the last sweep is from a changed set: redo the forward sweep so the plan is consistent
-      detail::riccati_forward<NX, NU>(stages_.data(), term_, N_, d0);
+      forward(d0);
       ++sweeps;
       if (!term_.dx.allFinite()) return Status::NumericalIssue;
     }
     info_.qp_iterations += sweeps;
     return st;
+  }
+
+  // Augmented stage k of the rate penalty from the plain stage data (d = u_k - u_{k-1}).
+  void fill_augmented(int k, const Input& d) noexcept {
+    const Stage& s = stages_[k];
+    StageAug& a = aug_[k];
+    const Input& Rd = ocp_->rate_weight;
+    a.A.setZero();
+    a.A.template topLeftCorner<NX, NX>() = s.A;
+    a.B.template topRows<NX>() = s.B;
+    a.B.template bottomRows<NU>().setIdentity();
+    a.c.template head<NX>() = s.c;
+    a.c.template tail<NU>().setZero();
+    a.Q.setZero();
+    a.Q.template topLeftCorner<NX, NX>() = s.Q;
+    a.Q.template bottomRightCorner<NU, NU>() = Rd.asDiagonal();
+    a.q.template head<NX>() = s.q;
+    a.q.template tail<NU>() = -Rd.cwiseProduct(d);
+    a.S.template leftCols<NX>() = s.S;
+    a.S.template rightCols<NU>() = -Eigen::Matrix<double, NU, NU>(Rd.asDiagonal());
+    a.R = s.R;
+    a.R.diagonal() += Rd;
+    a.r = s.r + Rd.cwiseProduct(d);
+  }
+
+  // Backward sweep of stages [0, from] on the plain or the augmented (rate penalty) structure;
+  // the active set lives in stages_ and is copied to the augmented stages it concerns.
+  bool backward(int from) noexcept {
+    if (!rate_) return detail::riccati_backward<NX, NU>(stages_.data(), term_, N_, from);
+    const int f = std::min(from, N_ - 1);
+    for (int k = 0; k <= f; ++k) {
+      for (int j = 0; j < NU; ++j) aug_[k].active[j] = stages_[k].active[j];
+      aug_[k].w = stages_[k].w;
+    }
+    return detail::riccati_backward<NZ, NU>(aug_.data(), term_aug_, N_, from);
+  }
+
+  // Forward sweep; with the rate penalty the solution is copied back to the plain stages.
+  void forward(const State& d0) noexcept {
+    if (!rate_) {
+      detail::riccati_forward<NX, NU>(stages_.data(), term_, N_, d0);
+      return;
+    }
+    Eigen::Matrix<double, NZ, 1> z0;
+    z0 << d0, Input::Zero();  // u_{-1} = ocp.u_prev is data: du_{-1} = 0
+    detail::riccati_forward<NZ, NU>(aug_.data(), term_aug_, N_, z0);
+    for (int k = 0; k < N_; ++k) {
+      Stage& s = stages_[k];
+      const StageAug& a = aug_[k];
+      s.dx = a.dx.template head<NX>();
+      s.du = a.du;
+      s.lambda = a.lambda.template head<NX>();
+      s.g = a.g;
+    }
+    term_.dx = term_aug_.dx.template head<NX>();
+    term_.lambda = term_aug_.lambda.template head<NX>();
   }
 
   void set_active(int k, int j, std::int8_t a) noexcept {
@@ -566,6 +657,9 @@ class RtiSolver {
   std::vector<Input> nu_;
   std::vector<Stage> stages_;
   Terminal term_;
+  std::vector<StageAug> aug_;
+  TerminalAug term_aug_;
+  bool rate_ = false;  // rate penalty on at the last linearization
   RtiInfo info_;
   double kkt_ = 0.0;
   bool initialized_ = false, prepared_ = false, fed_back_ = false;
