@@ -10,6 +10,7 @@
 //                            box: the tilt bounds are active at every node
 // Snapshot benchmarks (the same problem every iteration: the state and references of t = 5 s on
 // the R = 25 m circle, and the warm start = the previous control step's solution shifted by 0.01 s):
+//   BM_NmpcRtiRate/N         as BM_NmpcRti with the input-rate penalty on (u_prev = last command)
 //   BM_NmpcSqpWarm/N         our SQP to KKT < 1e-9 from the warm start
 //   BM_NmpcSqpCold/N         our SQP to KKT < 1e-9 from a feed-forward rollout
 //   BM_IpoptSqpEquivalent/N  Ipopt to the same tolerance from the same warm start (primal)
@@ -72,9 +73,13 @@ double thread_cpu_s() {
 }
 
 // Closed loop at 100 Hz; times prepare+feedback (or feedback only).
-void closed_loop(benchmark::State& state, double R, bool feedback_only) {
+void closed_loop(benchmark::State& state, double R, bool feedback_only, bool rate = false) {
   const int N = static_cast<int>(state.range(0));
   TrackingOcp ocp(N, 0.1);
+  if (rate) {  // input-rate penalty (12-state augmented Riccati), u_prev = last command
+    ocp.rate_weight << 20.0, 20.0, 1.0;
+    ocp.u_prev << 0.0, 0.0, ocp.model.params.gravity;
+  }
   RtiSolver solver(ocp);
   set_refs(ocp, 0.0, R);
   State x = on_circle(ocp, R);
@@ -83,7 +88,9 @@ void closed_loop(benchmark::State& state, double R, bool feedback_only) {
   for (int i = 0; i < 500; ++i, t += 0.01) {
     set_refs(ocp, t, R);
     if (solver.initialized()) solver.prepare();
-    x = ocp.model.step(x, solver.feedback(x).u, ocp.params(0), 0.01);
+    const Eigen::Vector3d u = solver.feedback(x).u;
+    x = ocp.model.step(x, u, ocp.params(0), 0.01);
+    if (rate) ocp.u_prev = u;
   }
   double active = 0, sweeps = 0, fails = 0;
   for (auto _ : state) {
@@ -97,6 +104,7 @@ void closed_loop(benchmark::State& state, double R, bool feedback_only) {
     sweeps += info.qp_iterations;
     fails += !flytrap::usable(info.status);
     x = ocp.model.step(x, info.u, ocp.params(0), 0.01);
+    if (rate) ocp.u_prev = info.u;
     t += 0.01;
   }
   const double n = static_cast<double>(state.iterations());
@@ -108,6 +116,7 @@ void closed_loop(benchmark::State& state, double R, bool feedback_only) {
 void BM_NmpcRti(benchmark::State& s) { closed_loop(s, 25.0, false); }
 void BM_NmpcFeedback(benchmark::State& s) { closed_loop(s, 25.0, true); }
 void BM_NmpcRtiBoundsActive(benchmark::State& s) { closed_loop(s, 10.0, false); }
+void BM_NmpcRtiRate(benchmark::State& s) { closed_loop(s, 25.0, false, true); }
 
 // Snapshot of t = 5 s on the R = 25 m circle: the OCP, the state, the warm start.
 struct Snapshot {
@@ -209,6 +218,7 @@ void BM_NloptSolve(benchmark::State& state) {
 BENCHMARK(BM_NmpcRti) FLYTRAP_NMPC_SIZES->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NmpcFeedback) FLYTRAP_NMPC_SIZES->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NmpcRtiBoundsActive) FLYTRAP_NMPC_SIZES->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_NmpcRtiRate) FLYTRAP_NMPC_SIZES->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NmpcSqpWarm) FLYTRAP_NMPC_SIZES->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NmpcSqpCold) FLYTRAP_NMPC_SIZES->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_IpoptSqpEquivalent) FLYTRAP_NMPC_SIZES->Unit(benchmark::kMicrosecond);
