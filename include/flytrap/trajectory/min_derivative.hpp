@@ -196,6 +196,53 @@ void hermite_to_segment(const HermiteTables& tb, double T, const XS& xs, const X
   seg.num_coefficients = N;
   seg.duration = T;
 }
+
+/// Fixed-size version for M = m (the hot path of the banded solver). The first M rows of An^-1
+/// are diag(1 / q!) (the start conditions), so those coefficients are x_s(q) / q! directly and
+/// only the last M rows need the product: M x 2M times 2M x D.
+template <int M, int D, typename XS, typename XE>
+void hermite_to_segment_fixed(const HermiteTables& tb, double T, const XS& xs, const XE& xe,
+                              PolynomialSegment<D>& seg) noexcept {
+  Eigen::Matrix<double, 2 * M, D> xn;
+  double tq = 1.0;
+  for (int q = 0; q < M; ++q, tq *= T) {
+    xn.row(q) = tq * xs.row(q);
+    xn.row(M + q) = tq * xe.row(q);
+  }
+  const Eigen::Matrix<double, M, D> top =
+      (tb.An_inv.template block<M, 2 * M>(M, 0)).lazyProduct(xn);
+  seg.coefficients.template rightCols<kMaxCoefficients - 2 * M>().setZero();
+  double fact = 1.0;
+  for (int k = 0; k < M; ++k) {
+    if (k > 0) fact *= k;
+    seg.coefficients.col(k) = xs.row(k).transpose() / fact;
+  }
+  const double invT = 1.0 / T;
+  double s = 1.0;
+  for (int k = 0; k < M; ++k) s *= invT;
+  for (int k = 0; k < M; ++k, s *= invT) seg.coefficients.col(M + k) = s * top.row(k).transpose();
+  seg.num_coefficients = 2 * M;
+  seg.duration = T;
+}
+
+/// J of one segment from its normalised coefficients, J = T^{1-2r} sum_axes cn^T Hn cn (Hn is zero
+/// in the rows and columns k < r). A sum of per-segment PSD forms: no cancellation.
+template <int M, int D>
+double segment_cost_normalised(const HermiteTables& tb, double T, const PolynomialSegment<D>& seg) noexcept {
+  const int r = tb.r;
+  double J = 0.0;
+  Eigen::Matrix<double, D, 2 * M> cn;  // normalised coefficients c~_k = T^k c_k
+  double tk = 1.0;
+  for (int k = 0; k < 2 * M; ++k, tk *= T) cn.col(k) = tk * seg.coefficients.col(k);
+  for (int k = r; k < 2 * M; ++k) {
+    double row = 0.5 * tb.Hn(k, k) * cn.col(k).squaredNorm();
+    for (int l = k + 1; l < 2 * M; ++l) row += tb.Hn(k, l) * cn.col(k).dot(cn.col(l));
+    J += 2.0 * row;
+  }
+  double c = 1.0;
+  for (int k = 0; k < 2 * r - 1; ++k) c *= T;
+  return J / c;
+}
 }  // namespace detail
 
 /// Output of a fixed-time solve.
@@ -269,12 +316,15 @@ class BandedMinDerivativeSolver {
       info.set(r);
       return info;
     }
-    info.cost = cost(pb.durations);
     out.resize(static_cast<std::size_t>(K));
-    const int m = tables_.m;
-    for (int i = 0; i < K; ++i)
-      detail::hermite_to_segment<D>(tables_, pb.durations[i], x_[i].topRows(m), x_[i + 1].topRows(m),
-                                    out.segment(static_cast<std::size_t>(i)));
+    switch (tables_.m) {
+      case 1: info.cost = output_fixed<1>(pb, out); break;
+      case 2: info.cost = output_fixed<2>(pb, out); break;
+      case 3: info.cost = output_fixed<3>(pb, out); break;
+      case 4: info.cost = output_fixed<4>(pb, out); break;
+      case 5: info.cost = output_fixed<5>(pb, out); break;
+      default: info.cost = output_fixed<6>(pb, out); break;
+    }
     out.finalize();
     if (!std::isfinite(info.cost)) {
       info.set(Result::error(Status::NumericalIssue, "non-finite cost"));
@@ -345,8 +395,8 @@ class BandedMinDerivativeSolver {
       X.row(q) = tq * x_[i].row(q);
       X.row(M + q) = tq * x_[i + 1].row(q);
     }
-    const Eigen::Matrix<double, 2 * M, 2 * M> Q = tables_.Qn.topLeftCorner(2 * M, 2 * M);
-    const Eigen::Matrix<double, 2 * M, D> QX = Q * X;
+    const Eigen::Matrix<double, 2 * M, D> QX =
+        tables_.Qn.template topLeftCorner<2 * M, 2 * M>().lazyProduct(X);
     const double c = 1.0 / ipow(T, 2 * r - 1);
     const double Ji = c * X.cwiseProduct(QX).sum();
     J += Ji;
@@ -355,6 +405,41 @@ class BandedMinDerivativeSolver {
       for (int a = 0; a < 2 * M; ++a) s += (a < M ? a : a - M) * X.row(a).dot(QX.row(a));
       g = ((1 - 2 * r) * Ji + 2.0 * c * s) / T;
     }
+  }
+
+  // Segments from the vertex states, and J, in one pass.
+  template <int M>
+  double output_fixed(const MinDerivativeProblem<D>& pb, PiecewiseTrajectory<D>& out) const noexcept {
+    double J = 0.0;
+    for (int i = 0; i < K_; ++i) {
+      const double T = pb.durations[i];
+      const Eigen::Map<const Eigen::Matrix<double, M, D>> xs(x_[i].data()), xe(x_[i + 1].data());
+      auto& seg = out.segment(static_cast<std::size_t>(i));
+      detail::hermite_to_segment_fixed<M, D>(tables_, T, xs, xe, seg);
+      J += detail::segment_cost_normalised<M, D>(tables_, T, seg);
+    }
+    return J;
+  }
+
+  // L X = B in place (L lower triangular M x M, B with C columns), inv_diag = 1 / diag(L).
+  template <int M, typename L, typename B>
+  static void lower_solve(const L& l, const double* inv_diag, B& b) noexcept {
+    for (int c = 0; c < b.cols(); ++c)
+      for (int i = 0; i < M; ++i) {
+        double t = b(i, c);
+        for (int k = 0; k < i; ++k) t -= l(i, k) * b(k, c);
+        b(i, c) = t * inv_diag[i];
+      }
+  }
+  // L^T X = B in place.
+  template <int M, typename L, typename B>
+  static void upper_solve_t(const L& l, const double* inv_diag, B& b) noexcept {
+    for (int c = 0; c < b.cols(); ++c)
+      for (int i = M - 1; i >= 0; --i) {
+        double t = b(i, c);
+        for (int k = i + 1; k < M; ++k) t -= l(k, i) * b(k, c);
+        b(i, c) = t * inv_diag[i];
+      }
   }
 
   template <int M>
@@ -408,11 +493,15 @@ class BandedMinDerivativeSolver {
       Bm(i).noalias() = c * (ps * pe.transpose()).cwiseProduct(Qse);
     }
     // fixed derivatives to the right-hand side; pin their rows (unit diagonal)
+    // (only the fixed rows of F are non-zero: one rank-1 update per fixed derivative)
     for (int j = 0; j <= K; ++j) {
       auto R = Rm(j);
-      R.noalias() = -Dm(j) * Fm(j);
-      if (j > 0) R.noalias() -= Bm(j - 1).transpose() * Fm(j - 1);
-      if (j < K) R.noalias() -= Bm(j) * Fm(j + 1);
+      R.setZero();
+      for (int q = 0; q < M; ++q) {
+        if (pb.vertices[j].is_fixed(q)) R.noalias() -= Dm(j).col(q) * Fm(j).row(q);
+        if (j > 0 && pb.vertices[j - 1].is_fixed(q)) R.noalias() -= Bm(j - 1).row(q).transpose() * Fm(j - 1).row(q);
+        if (j < K && pb.vertices[j + 1].is_fixed(q)) R.noalias() -= Bm(j).col(q) * Fm(j + 1).row(q);
+      }
     }
     for (int j = 0; j <= K; ++j) {
       const std::uint32_t mask = pb.vertices[j].fixed;
@@ -448,25 +537,28 @@ class BandedMinDerivativeSolver {
     // block Cholesky / Thomas: S_0 = D_0; W_j = S_j^-1 B_j; S_{j+1} = D_{j+1} - B_j^T W_j
     for (int j = 0; j <= K; ++j) {
       auto L = Dm(j);
-      if (!chol_inplace<M>(L))
+      double* inv_diag = jac_[j].data() + kM;  // 1 / L_qq, kept for the back substitution
+      if (!chol_inplace<M>(L, inv_diag))
         return Result::error(Status::NumericalIssue,
                              "cost has no unique minimum at vertex %d: fix more derivatives", j);
-      const auto Lt = L.template triangularView<Eigen::Lower>();
-      Lt.solveInPlace(Rm(j));  // y_j = L_j^-1 rhs_j (forward half)
+      auto R = Rm(j);
+      lower_solve<M>(L, inv_diag, R);  // y_j = L_j^-1 rhs_j (forward half)
       if (j < K) {
         auto W = Wm(j);
         W = Bm(j);
-        Lt.solveInPlace(W);  // W = L^-1 B  (so B^T S^-1 B = W^T W)
-        Dm(j + 1).noalias() -= W.transpose() * W;
-        Rm(j + 1).noalias() -= W.transpose() * Rm(j);
+        lower_solve<M>(L, inv_diag, W);  // W = L^-1 B  (so B^T S^-1 B = W^T W)
+        auto Dn = Dm(j + 1);  // only the lower triangle is read by the next Cholesky
+        for (int b = 0; b < M; ++b)
+          for (int a = b; a < M; ++a) Dn(a, b) -= W.col(a).dot(W.col(b));
+        Rm(j + 1).noalias() -= W.transpose().lazyProduct(R);
       }
     }
     // back substitution: L_j^T x_j = y_j - W_j x_{j+1}
     for (int j = K; j >= 0; --j) {
       auto X = Xm(j);
       X = Rm(j);
-      if (j < K) X.noalias() -= Wm(j) * Xm(j + 1);
-      Dm(j).template triangularView<Eigen::Lower>().transpose().solveInPlace(X);
+      if (j < K) X.noalias() -= Wm(j).lazyProduct(Xm(j + 1));
+      upper_solve_t<M>(Dm(j), jac_[j].data() + kM, X);
     }
     // unscale: x_q = jac_q z_q / s^q; fixed values exactly as given
     for (int j = 0; j <= K; ++j) {
@@ -485,7 +577,7 @@ class BandedMinDerivativeSolver {
   // In-place lower Cholesky of a unit-diagonal SPD block; fails when a pivot drops below 1e-11
   // of its (unit) original diagonal: the cost is then (numerically) not strictly convex.
   template <int M, typename A>
-  static bool chol_inplace(A& a) noexcept {
+  static bool chol_inplace(A& a, double* inv_diag) noexcept {
     for (int j = 0; j < M; ++j) {
       double s = a(j, j);
       for (int k = 0; k < j; ++k) s -= a(j, k) * a(j, k);
@@ -493,6 +585,7 @@ class BandedMinDerivativeSolver {
       const double l = std::sqrt(s);
       a(j, j) = l;
       const double il = 1.0 / l;
+      inv_diag[j] = il;
       for (int i = j + 1; i < M; ++i) {
         double t = a(i, j);
         for (int k = 0; k < j; ++k) t -= a(i, k) * a(j, k);
@@ -506,7 +599,7 @@ class BandedMinDerivativeSolver {
   HermiteTables tables_;
   std::vector<Block> diag_, off_, W_;
   std::vector<Rhs> rhs_, x_, fixedv_;
-  std::vector<Eigen::Matrix<double, kM, 1>> jac_;
+  std::vector<Eigen::Matrix<double, 2 * kM, 1>> jac_;  ///< [Jacobi scale; 1 / diag(L)] per vertex
   std::vector<double> scale_;
   int capacity_ = 0;
   int K_ = 0;
