@@ -9,26 +9,15 @@
 
 #include "flytrap/planning/planning.hpp"
 #include "support/finite_diff.hpp"
+#include "support/planning_scene.hpp"
 
 namespace fc = flytrap::chomp;
 using flytrap::Status;
 
 namespace {
 
-fc::Bounds arena() {
-  fc::Bounds b;
-  b.lower = {0.0, 0.0, 0.0};
-  b.upper = {100.0, 40.0, 20.0};
-  return b;
-}
-
-fc::Obstacle cylinder(const Eigen::Vector3d& c, double r, const Eigen::Vector3d& v = {0, 0, 0}) {
-  fc::Obstacle o;
-  o.center = c;
-  o.radius = r;
-  o.velocity = v;
-  return o;
-}
+using flytrap::test::arena;
+using flytrap::test::cylinder;
 
 /// Settings without the wall-time budget: statuses must not depend on machine load (sanitizer
 /// builds, shared CI cores). The budget itself is tested in ChompRobust.TimeBudgetRespected.

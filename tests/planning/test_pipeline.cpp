@@ -5,26 +5,15 @@
 #include <cmath>
 
 #include "flytrap/planning/path_to_trajectory.hpp"
+#include "support/planning_scene.hpp"
 
 namespace fc = flytrap::chomp;
 using flytrap::Status;
 
 namespace {
 
-fc::Bounds arena() {
-  fc::Bounds b;
-  b.lower = {0.0, 0.0, 0.0};
-  b.upper = {100.0, 40.0, 20.0};
-  return b;
-}
-
-fc::Obstacle cylinder(const Eigen::Vector3d& c, double r, const Eigen::Vector3d& v = {0, 0, 0}) {
-  fc::Obstacle o;
-  o.center = c;
-  o.radius = r;
-  o.velocity = v;
-  return o;
-}
+using flytrap::test::arena;
+using flytrap::test::cylinder;
 
 /// The paper's T_seg, written out independently (f_maxv 6.5, v_max 15, a_max 20).
 double tseg(double d, double f_v) {

@@ -227,9 +227,9 @@ class TargetLocalizer {
     return fuse(t, p, sg * sg * Jt * Je.transpose());
   }
 
-  /// Short-range detection -> world-frame measurement. InvalidInput for bad detections (counted),
-  /// Rejected below min_confidence, NumericalIssue when the geometry fails.
-  Result localize(const Detection& d, const Pose& T_wc, TargetMeasurement& out) noexcept {
+  /// The checks both detection kinds pass before ranging (each failure is counted).
+  template <typename Det>
+  Result admit(const Det& d, const Pose& T_wc) noexcept {
     if (Result r = validate(d, cam_, s_.box_tolerance_px); !r) {
       ++st_.invalid;
       return r;
@@ -242,6 +242,13 @@ class TargetLocalizer {
       ++st_.low_confidence;
       return Result::error(Status::Rejected, "confidence %.3f below %.3f", d.confidence, s_.min_confidence);
     }
+    return Result::success();
+  }
+
+  /// Short-range detection -> world-frame measurement. InvalidInput for bad detections (counted),
+  /// Rejected below min_confidence, NumericalIssue when the geometry fails.
+  Result localize(const Detection& d, const Pose& T_wc, TargetMeasurement& out) noexcept {
+    if (Result r = admit(d, T_wc); !r) return r;
     const Eigen::Vector2d& size = s_.sizes.of(d.cls);
     PositionEstimate e;
     switch (s_.method) {
@@ -262,18 +269,7 @@ class TargetLocalizer {
 
   /// Long-range point detection -> world-frame waypoint at the assumed distance along the ray.
   Result localize(const PointDetection& d, const Pose& T_wc, TargetMeasurement& out) noexcept {
-    if (Result r = validate(d, cam_, s_.box_tolerance_px); !r) {
-      ++st_.invalid;
-      return r;
-    }
-    if (!T_wc.R.allFinite() || !T_wc.t.allFinite()) {
-      ++st_.invalid;
-      return Result::error(Status::InvalidInput, "camera pose is not finite");
-    }
-    if (d.confidence < s_.min_confidence) {
-      ++st_.low_confidence;
-      return Result::error(Status::Rejected, "confidence %.3f below %.3f", d.confidence, s_.min_confidence);
-    }
+    if (Result r = admit(d, T_wc); !r) return r;
     const Eigen::Vector3d u = cam_.ray(d.pixel);
     PositionEstimate e;
     e.position = s_.long_range_distance * u;

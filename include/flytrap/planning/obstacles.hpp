@@ -365,10 +365,11 @@ inline bool break_symmetry(Path<3>& x, const ObstacleSet& set) noexcept {
   return changed;
 }
 
-/// The paper's cylinder obstacle term f_o (weight w2 = 5), any number of (moving) obstacles.
-struct CylinderObstacles {
-  static constexpr std::string_view kName = "obstacle";
-  static constexpr double kDefaultWeight = 5.0;  ///< w2 (paper)
+namespace detail {
+/// What both cylinder terms share: the obstacle set, the fade data and the integral over the path
+/// of Derived's per-point cost (`Derived::Cost`, from its `cost_fn()`).
+template <typename Derived>
+struct ObstacleTermBase {
   using Data = detail::Fades;
 
   ObstacleSet set;
@@ -377,11 +378,21 @@ struct CylinderObstacles {
   [[nodiscard]] const ObstacleSet& obstacles() const noexcept { return set; }
 
   [[nodiscard]] double value(const Path<3>& x, Data& data) const noexcept {
-    return detail::obstacle_integral(set, data, x, nullptr, 0.0, cost_fn());
+    return detail::obstacle_integral(set, data, x, nullptr, 0.0, self().cost_fn());
   }
   double add_gradient(const Path<3>& x, Data& data, double weight, Path<3>& grad) const noexcept {
-    return detail::obstacle_integral(set, data, x, &grad, weight, cost_fn());
+    return detail::obstacle_integral(set, data, x, &grad, weight, self().cost_fn());
   }
+
+ private:
+  [[nodiscard]] const Derived& self() const noexcept { return static_cast<const Derived&>(*this); }
+};
+}  // namespace detail
+
+/// The paper's cylinder obstacle term f_o (weight w2 = 5), any number of (moving) obstacles.
+struct CylinderObstacles : detail::ObstacleTermBase<CylinderObstacles> {
+  static constexpr std::string_view kName = "obstacle";
+  static constexpr double kDefaultWeight = 5.0;  ///< w2 (paper)
   /// Fade the cost out near an end that starts inside the cost support.
   void prepare(const Path<3>& x, Data& data) const noexcept {
     detail::compute_fades(set, x, data, [this](int j, const Eigen::Vector3d& e) {
@@ -398,26 +409,14 @@ struct CylinderObstacles {
     }
   };
   [[nodiscard]] Cost cost_fn() const noexcept { return Cost{&set}; }
+  friend struct detail::ObstacleTermBase<CylinderObstacles>;
 };
 
 /// The original CHOMP hinge obstacle term on the signed distance to the physical cylinder, with
 /// clearance margin eps = the set's safety margin (R - R_p). An alternative to the paper's term.
-struct HingeObstacles {
+struct HingeObstacles : detail::ObstacleTermBase<HingeObstacles> {
   static constexpr std::string_view kName = "hinge_obstacle";
   static constexpr double kDefaultWeight = 5.0;
-  using Data = detail::Fades;
-
-  ObstacleSet set;
-
-  [[nodiscard]] Data make_data(Eigen::Index /*num_points*/) const noexcept { return {}; }
-  [[nodiscard]] const ObstacleSet& obstacles() const noexcept { return set; }
-
-  [[nodiscard]] double value(const Path<3>& x, Data& data) const noexcept {
-    return detail::obstacle_integral(set, data, x, nullptr, 0.0, cost_fn());
-  }
-  double add_gradient(const Path<3>& x, Data& data, double weight, Path<3>& grad) const noexcept {
-    return detail::obstacle_integral(set, data, x, &grad, weight, cost_fn());
-  }
   void prepare(const Path<3>& x, Data& data) const noexcept {
     detail::compute_fades(set, x, data, [this](int j, const Eigen::Vector3d& e) {
       const Obstacle& o = set.items[j];
@@ -437,6 +436,7 @@ struct HingeObstacles {
     }
   };
   [[nodiscard]] Cost cost_fn() const noexcept { return Cost{&set}; }
+  friend struct detail::ObstacleTermBase<HingeObstacles>;
 };
 
 }  // namespace flytrap::chomp

@@ -254,6 +254,24 @@ struct MinDerivativeInfo {
   void set(const Result& r) { status = r.status; message = r.message; }
 };
 
+namespace detail {
+/// The prelude every solver's solve() shares: set up, and a valid problem. False: `info` says why.
+template <int D>
+bool ready_and_valid(bool ready, const MinDerivativeProblem<D>& pb, const MinDerivativeSettings& s,
+                     MinDerivativeInfo& info) {
+  if (!ready) {
+    info.status = Status::NotReady;
+    info.message = "call setup() first";
+    return false;
+  }
+  if (Result r = validate_problem(pb, s); !r) {
+    info.set(r);
+    return false;
+  }
+  return true;
+}
+}  // namespace detail
+
 /// The default solver: block-tridiagonal elimination, O(K) time and memory.
 ///
 /// setup(settings, max_segments) allocates the workspace; solve(...) for K <= max_segments then
@@ -298,15 +316,7 @@ class BandedMinDerivativeSolver {
   /// NumericalIssue when the constraints leave the cost without a unique minimum.
   MinDerivativeInfo solve(const MinDerivativeProblem<D>& pb, PiecewiseTrajectory<D>& out) {
     MinDerivativeInfo info;
-    if (!ready_) {
-      info.status = Status::NotReady;
-      info.message = "call setup() first";
-      return info;
-    }
-    if (Result r = validate_problem(pb, settings_); !r) {
-      info.set(r);
-      return info;
-    }
+    if (!detail::ready_and_valid(ready_, pb, settings_, info)) return info;
     const int K = pb.num_segments();
     if (K > capacity_) {
       info.set(Result::error(Status::InvalidInput, "K = %d exceeds the capacity %d set up", K, capacity_));

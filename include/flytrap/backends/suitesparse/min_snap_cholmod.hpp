@@ -36,15 +36,7 @@ class CholmodMinDerivativeSolver {
 
   MinDerivativeInfo solve(const MinDerivativeProblem<D>& pb, PiecewiseTrajectory<D>& out) {
     MinDerivativeInfo info;
-    if (!ready_) {
-      info.status = Status::NotReady;
-      info.message = "call setup() first";
-      return info;
-    }
-    if (Result r = validate_problem(pb, settings_); !r) {
-      info.set(r);
-      return info;
-    }
+    if (!detail::ready_and_valid(ready_, pb, settings_, info)) return info;
     const int K = pb.num_segments(), m = tables_.m, r = tables_.r;
     const int nvar = (K + 1) * m;
     // index map: free variables get 0..nf-1, fixed ones -1
