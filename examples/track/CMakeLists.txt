@@ -17,6 +17,17 @@ if(FLYTRAP_BUILD_TESTS)
   add_test(NAME example_track_bad_args COMMAND flytrap_track --scenario nowhere)
   set_tests_properties(example_track_step5 example_track_circle_sqp PROPERTIES LABELS example TIMEOUT 120)
   set_tests_properties(example_track_bad_args PROPERTIES LABELS example WILL_FAIL TRUE)
+  # the backends end to end (exit 0 and the JSON keys of issue 5), short runs
+  if(TARGET flytrap::ipopt AND EXISTS ${PROJECT_SOURCE_DIR}/include/flytrap/backends/ipopt/nmpc_ipopt.hpp)
+    add_test(NAME example_track_ipopt COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:flytrap_track>
+             "-DARGS=--scenario;step5;--solver;ipopt;--duration;3" -P ${CMAKE_CURRENT_SOURCE_DIR}/check_run.cmake)
+    set_tests_properties(example_track_ipopt PROPERTIES LABELS example TIMEOUT 300)
+  endif()
+  if(TARGET flytrap::nlopt AND EXISTS ${PROJECT_SOURCE_DIR}/include/flytrap/backends/nlopt/nmpc_nlopt.hpp)
+    add_test(NAME example_track_nlopt COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:flytrap_track>
+             "-DARGS=--scenario;step5;--solver;nlopt;--duration;3" -P ${CMAKE_CURRENT_SOURCE_DIR}/check_run.cmake)
+    set_tests_properties(example_track_nlopt PROPERTIES LABELS example TIMEOUT 300)
+  endif()
   # ---- issue 6: disturbances and observer (begin) ----
   add_test(NAME example_track_observer COMMAND flytrap_track --scenario step5 --duration 8
            --external-accel 1.5,-1,0 --mass-change 0.2@0 --observer on)

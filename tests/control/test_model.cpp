@@ -5,6 +5,7 @@
 #include <Eigen/Eigenvalues>
 #include <random>
 
+#include "flytrap/control/detail/fast_step.hpp"
 #include "flytrap/control/quadrotor_model.hpp"
 #include "flytrap/control/tracking_ocp.hpp"
 #include "support/finite_diff.hpp"
@@ -89,6 +90,37 @@ TEST(QuadrotorModel, DiscreteSensitivitiesMatchFiniteDifferences) {
     EXPECT_LT(relative_error(A, A_fd), 1e-8) << trial;
     EXPECT_LT(relative_error(B, B_fd), 1e-8) << trial;
     EXPECT_LT(relative_error(P, P_fd), 1e-8) << trial;
+  }
+}
+
+// The solver's specialised linearization (detail/fast_step.hpp) is the same map as
+// QuadrotorModel::step with the same exact sensitivities (to rounding: 1e-12 relative), on random
+// states, inputs and parameters (drag in all three axes, yaw and large tilts included), both vehicles.
+TEST(QuadrotorModel, FastStepEqualsStepAndItsSensitivities) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  for (const QuadrotorParams& base : {QuadrotorParams::reference(), QuadrotorParams::matrice210()}) {
+    QuadrotorParams q = base;
+    q.drag << 0.03, 0.02, 0.01;
+    const Model m(q);
+    for (int trial = 0; trial < 50; ++trial) {
+      Model::State x;
+      for (int i = 0; i < 9; ++i) x(i) = 5.0 * U(rng);
+      x(6) *= 0.15;
+      x(7) *= 0.15;
+      const Model::Input u(0.6 * U(rng), 0.6 * U(rng), 10.0 + 5.0 * U(rng));
+      const Model::Param w(U(rng), U(rng), U(rng), 1.0 + 0.2 * U(rng));
+      const double dt = trial % 2 ? 0.1 : 0.01;
+      Model::MatXX A, A2;
+      Model::MatXU B, B2;
+      const Model::State xn = m.step(x, u, w, dt, &A, &B, nullptr);
+      flytrap::nmpc::detail::StepConstants sc;
+      sc.update(q, dt);
+      const Model::State xn2 = flytrap::nmpc::detail::fast_step(q, sc, x, u, w, A2, B2);
+      EXPECT_LT((xn2 - xn).cwiseAbs().maxCoeff(), 1e-12 * (1.0 + xn.cwiseAbs().maxCoeff()));
+      EXPECT_LT((A2 - A).cwiseAbs().maxCoeff(), 1e-12 * (1.0 + A.cwiseAbs().maxCoeff()));
+      EXPECT_LT((B2 - B).cwiseAbs().maxCoeff(), 1e-12 * (1.0 + B.cwiseAbs().maxCoeff()));
+    }
   }
 }
 

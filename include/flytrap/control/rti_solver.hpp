@@ -39,14 +39,43 @@
 // which includes the rate terms) is copied back to them. When the rate weight is zero the plain
 // NX recursion is used. In the real-time loop set ocp.u_prev to the last applied command.
 //
-// Not supported yet by this solver (rejected with InvalidInput, handled by the backends through
-// TrackingOcp::cost): the soft state bounds.
+// Soft state bounds (TrackingOcp::soft_lower/upper/weight, nodes 1..N), exact L1 penalties
+// rho_i max(0, lo_i - x_k,i, x_k,i - hi_i): handled exactly inside the same primal-dual active-set
+// loop. The QP of one iteration has the piecewise-linear penalty of the linearized state
+// x_k,i + dx_k,i, and each (node, component) has a regime:
+//   inside  (0): no term;     outside (+-2): the linear term +-rho dx_k,i (the penalty's slope);
+//   kink   (+-1): the equality dx_k,i = bound - x_k,i with multiplier mu (the subgradient),
+//                 mu in [0, rho] at the upper bound, [-rho, 0] at the lower bound.
+// The slopes and multipliers enter the Riccati recursion as an extra linear term qe on dx
+// (RiccatiStage::qe). The m kink equalities are imposed exactly on the current factorization by a
+// Schur complement: unit linear terms at the kinks give, through one vector backward sweep (the
+// stored K, Cholesky factors) and one forward sweep each, the m x m matrix S = -G H^-1 G^T of the
+// reduced QP; dmu = S^-1 (target - current) by a dense Cholesky of -S, then one re-solve.
+// Regime updates (semismooth Newton for the penalty, as for the box):
+//   inside  -> kink when x + dx leaves [lo, hi];   outside -> kink when x + dx comes back;
+//   kink    -> outside when |mu| > rho;            kink -> inside when mu has the wrong sign.
+// A kink that cannot be imposed independently (dependent on the others or on fixed inputs, e.g.
+// a state the inputs cannot move; Cholesky pivot below 1e-12 of the largest) is moved to its
+// outside regime; at most NU N kinks (one per input degree of freedom). This is the exact penalty
+// itself, not a smoothing: for rho above the multiplier the bound holds exactly. (Why not slacks
+// in the Riccati: a slack s >= 0 with x - s <= hi is a mixed state/slack inequality whose
+// both-active case is again the state equality; the Schur complement on the few kinks is the
+// cheapest exact treatment, and costs nothing when no soft bound is at a kink.)
+// The NLP KKT residual includes the soft multipliers in the costate equations and the natural
+// residual |x - prox_phi(x + gamma)| of gamma in the subdifferential of the penalty. Storage for
+// the kink system (NU N x NU N) is allocated at construction; nothing allocates in the loop.
+//
+// Speed (see docs/control.md): the linearization uses detail/fast_step.hpp (the same map as
+// QuadrotorModel::step, with the structure of the attitude response exploited), and the Riccati
+// sweeps use fixed-size coefficient-based products and an unrolled 3 x 3 Cholesky.
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <vector>
 
+#include "flytrap/control/detail/fast_step.hpp"
 #include "flytrap/control/detail/riccati.hpp"
 #include "flytrap/control/quadrotor_model.hpp"
 #include "flytrap/control/tracking_ocp.hpp"
@@ -82,6 +111,7 @@ struct RtiInfo : SolveInfo {
   Eigen::Vector3d u = Eigen::Vector3d::Zero();  ///< command to apply (always finite, in the box)
   int qp_iterations = 0;       ///< Riccati sweeps in the last call (sum over SQP iterations)
   int active_bounds = 0;       ///< active input bounds in the returned plan
+  int soft_kinks = 0;          ///< soft state bounds held exactly at their bound (kinks) in the plan
   bool safe_command = false;   ///< true when u is the fallback (shifted plan or hover)
 };
 
@@ -106,20 +136,21 @@ class RtiSolver {
     us_.assign(static_cast<std::size_t>(n), Input::Zero());
     lam_.assign(static_cast<std::size_t>(n + 1), State::Zero());
     nu_.assign(static_cast<std::size_t>(n), Input::Zero());
+    gamma_.assign(static_cast<std::size_t>(n + 1), State::Zero());
+    soft_reg_.assign(static_cast<std::size_t>(n + 1), SoftRegimes{});
+    // kink equalities of the soft bounds: at most one per input degree of freedom (NU N)
+    m_max_ = NU * n;
+    cnode_.assign(static_cast<std::size_t>(m_max_), 0);
+    ccomp_.assign(static_cast<std::size_t>(m_max_), 0);
+    schur_.assign(static_cast<std::size_t>(m_max_) * static_cast<std::size_t>(m_max_), 0.0);
+    schur_rhs_.assign(static_cast<std::size_t>(m_max_), 0.0);
+    kbuf_.assign(static_cast<std::size_t>(n), Input::Zero());
+    zx_.assign(static_cast<std::size_t>(n + 1), State::Zero());
+    zu_.assign(static_cast<std::size_t>(n), Input::Zero());
     stages_.resize(static_cast<std::size_t>(n));  // filled by linearize() before any use
     aug_.resize(static_cast<std::size_t>(n));     // used only with the rate penalty
-    term_aug_.Q.setZero();
-    term_aug_.P.setZero();
-    term_aug_.q.setZero();
-    term_aug_.p.setZero();
-    term_aug_.dx.setZero();
-    term_aug_.lambda.setZero();
-    term_.Q.setZero();
-    term_.P.setZero();
-    term_.q.setZero();
-    term_.p.setZero();
-    term_.dx.setZero();
-    term_.lambda.setZero();
+    term_aug_ = TerminalAug{};  // zero-initialized (detail::RiccatiTerminal)
+    term_ = Terminal{};
     setup_ = settings_.validate();
   }
 
@@ -247,6 +278,8 @@ class RtiSolver {
     for (int k = 0; k < N_; ++k) {
       xs_[k] = (1.0 - a) * xs_[k] + a * xs_[k + 1];
       lam_[k] = (1.0 - a) * lam_[k] + a * lam_[k + 1];
+      gamma_[k] = (1.0 - a) * gamma_[k] + a * gamma_[k + 1];
+      if (a >= 0.5) soft_reg_[k] = soft_reg_[k + 1];
     }
     xs_[N_] = (1.0 - a) * xs_[N_] + a * xN_ext;
     for (int k = 0; k + 1 < N_; ++k) {
@@ -267,6 +300,12 @@ class RtiSolver {
   /// (nu > 0 at an active upper bound, < 0 at a lower one).
   const State& costate(int k) const { return lam_[k]; }
   const Input& bound_multiplier(int k) const { return nu_[k]; }
+  /// Soft-bound multiplier of node k (1..N): the subgradient of the L1 penalty at the solution
+  /// (+-rho outside, in [0, rho] / [-rho, 0] at the upper / lower bound, 0 inside).
+  const State& soft_multiplier(int k) const { return gamma_[k]; }
+  /// Soft regime of node k, component i: 0 inside, +-1 held at the upper / lower bound,
+  /// +-2 beyond the upper / lower bound (penalized).
+  int soft_regime(int k, int i) const { return soft_reg_[k][i]; }
   const RtiInfo& info() const noexcept { return info_; }
   /// NLP KKT residual at the last linearization point.
   double kkt_residual() const noexcept { return kkt_; }
@@ -289,8 +328,6 @@ class RtiSolver {
     if (N_ < 1) return Result::error(Status::InvalidInput, "horizon N must be >= 1");
     if (ocp_->horizon() != N_)
       return Result::error(Status::InvalidInput, "OCP horizon changed from %d to %d", N_, ocp_->horizon());
-    if (ocp_->has_soft_bounds())
-      return Result::error(Status::InvalidInput, "RtiSolver does not support soft state bounds yet");
     return ocp_->validate();
   }
 
@@ -317,6 +354,8 @@ class RtiSolver {
   void clear_duals() noexcept {
     for (auto& l : lam_) l.setZero();
     for (auto& n : nu_) n.setZero();
+    for (auto& g : gamma_) g.setZero();
+    for (auto& r : soft_reg_) r = SoftRegimes{};
     for (auto& s : stages_)
       for (int j = 0; j < NU; ++j) s.active[j] = 0;
   }
@@ -376,11 +415,15 @@ class RtiSolver {
     const bool rate = o.has_rate_penalty();
     const Input& Rd = o.rate_weight;
     rate_ = rate;
+    step_consts_.update(o.model.params, o.dt);
+    const bool soft = o.has_soft_bounds();
+    soft_ = soft;
+    if (soft) sync_soft_multipliers();
     for (int k = 0; k < N_; ++k) {
       Stage& s = stages_[k];
       const State& x = xs_[k];
       const Input& u = us_[k];
-      const State xn = o.model.step(x, u, o.params(k), o.dt, &s.A, &s.B, nullptr);
+      const State xn = detail::fast_step(o.model.params, step_consts_, x, u, o.params(k), s.A, s.B);
       s.c = xn - xs_[k + 1];
       // Gauss-Newton terms of 1/2 ||h - y||_W^2 (structured: h is the identity on x(0..7), u(0..1)
       // and h_10 = cos(pitch) cos(roll) T - g).
@@ -415,7 +458,7 @@ class RtiSolver {
       }
       // KKT residual of the NLP at (xs_, us_, lam_, nu_)
       Input ru = s.r;
-      ru.noalias() += s.B.transpose() * lam_[k + 1];
+      ru.noalias() += s.B.transpose().lazyProduct(lam_[k + 1]);
       ru += nu_[k];
       if (rate) {
         const Input d = u - (k == 0 ? o.u_prev : us_[k - 1]);
@@ -425,11 +468,14 @@ class RtiSolver {
       }
       kkt = std::max(kkt, ru.cwiseAbs().maxCoeff());
       if (k > 0) {
-        State rx = s.q - lam_[k];
-        rx.noalias() += s.A.transpose() * lam_[k + 1];
+        State rx = s.q + gamma_[k] - lam_[k];
+        rx.noalias() += s.A.transpose().lazyProduct(lam_[k + 1]);
         kkt = std::max(kkt, rx.cwiseAbs().maxCoeff());
       }
       kkt = std::max(kkt, s.c.cwiseAbs().maxCoeff());
+      if (soft && k > 0) kkt = std::max(kkt, soft_residual(x, gamma_[k]));
+      if (soft) s.qe = k > 0 ? gamma_[k] : State::Zero();
+      else s.qe.setZero();
       for (int j = 0; j < NU; ++j) {
         kkt = std::max({kkt, u(j) - o.u_max(j), o.u_min(j) - u(j)});
         if (s.active[j] > 0) kkt = std::max(kkt, -nu_[k](j));
@@ -447,7 +493,9 @@ class RtiSolver {
     term_.q.template head<6>() = o.terminal_weight * o.terminal_residual(xs_[N_]);
     term_.P = term_.Q;
     term_.p = term_.q;
-    kkt = std::max(kkt, (term_.q - lam_[N_]).cwiseAbs().maxCoeff());
+    term_.qe = soft ? gamma_[N_] : State::Zero();
+    if (soft) kkt = std::max(kkt, soft_residual(xs_[N_], gamma_[N_]));
+    kkt = std::max(kkt, (term_.q + term_.qe - lam_[N_]).cwiseAbs().maxCoeff());
     if (rate) {
       term_aug_.Q.setZero();
       term_aug_.Q.template topLeftCorner<NX, NX>() = term_.Q;
@@ -461,7 +509,12 @@ class RtiSolver {
   }
 
   // Primal-dual active-set loop around the Riccati sweeps. Assumes stages factorized.
+  // Input box: fixed components (w); soft state bounds: per (node, component) a regime
+  //   0 inside (no term), +-2 outside above / below (linear term +-rho in qe),
+  //   +-1 at the kink hi / lo (equality x = bound, multiplier mu in qe, mu in [0, rho] / [-rho, 0]),
+  // the kink equalities being imposed by kink_correct (Schur complement on the Riccati factors).
   Status qp_solve(const State& d0, const Stopwatch& watch) noexcept {
+    if (soft_) return qp_solve_soft(d0, watch);
     const Ocp& o = *ocp_;
     const double tol = settings_.bound_tolerance;
     int sweeps = 0, changes_total = 0;
@@ -470,10 +523,21 @@ class RtiSolver {
       forward(d0);
       ++sweeps;
       if (!term_.dx.allFinite()) return Status::NumericalIssue;
+      int last_changed = -1;
+      if (soft_) {
+        const int kc = kink_correct(d0, &sweeps);
+        if (kc == -1) return Status::NumericalIssue;
+        if (kc >= 0) {  // a dependent kink was released: refactorize and redo the sweep
+          ++changes_total;
+          if (!backward(std::min(kc, N_ - 1))) return Status::NumericalIssue;
+          continue;
+        }
+      }
       const bool one_at_a_time = changes_total >= 8;
-      int last_changed = -1, worst_k = -1, worst_j = -1;
+      int worst_k = -1, worst_j = -1;
       double worst = 0.0;
       std::int8_t worst_new = 0;
+      bool worst_soft = false;
       for (int k = 0; k < N_; ++k) {
         Stage& s = stages_[k];
         for (int j = 0; j < NU; ++j) {
@@ -490,16 +554,59 @@ class RtiSolver {
           }
           if (next == s.active[j]) continue;
           if (one_at_a_time) {
-            if (viol > worst) { worst = viol; worst_k = k; worst_j = j; worst_new = next; }
+            if (viol > worst) { worst = viol; worst_k = k; worst_j = j; worst_new = next; worst_soft = false; }
           } else {
             set_active(k, j, next);
-            last_changed = k;
+            last_changed = std::max(last_changed, k);
+          }
+        }
+      }
+      if (soft_) {
+        for (int k = 1; k <= N_; ++k) {
+          const State& dx = k < N_ ? stages_[k].dx : term_.dx;
+          const State& qe = k < N_ ? stages_[k].qe : term_.qe;
+          for (int i = 0; i < NX; ++i) {
+            const double rho = o.soft_weight(i);
+            if (!(rho > 0.0)) continue;
+            const std::int8_t cur = soft_reg_[k][i];
+            const double xn = xs_[k](i) + dx(i), lo = o.soft_lower(i), hi = o.soft_upper(i);
+            const double dtol = tol * (1.0 + rho);
+            std::int8_t next = cur;
+            double viol = 0.0;
+            switch (cur) {
+              case 0:
+                if (xn > hi + tol) { next = 1; viol = xn - hi; }
+                else if (xn < lo - tol) { next = -1; viol = lo - xn; }
+                break;
+              case 2:
+                if (xn < hi - tol) { next = 1; viol = hi - xn; }
+                break;
+              case -2:
+                if (xn > lo + tol) { next = -1; viol = xn - lo; }
+                break;
+              case 1:
+                if (qe(i) > rho + dtol) { next = 2; viol = qe(i) - rho; }
+                else if (qe(i) < -dtol) { next = 0; viol = -qe(i); }
+                break;
+              default:  // -1
+                if (qe(i) < -rho - dtol) { next = -2; viol = -rho - qe(i); }
+                else if (qe(i) > dtol) { next = 0; viol = qe(i); }
+                break;
+            }
+            if (next == cur) continue;
+            if (one_at_a_time) {
+              if (viol > worst) { worst = viol; worst_k = k; worst_j = i; worst_new = next; worst_soft = true; }
+            } else {
+              set_soft(k, i, next);
+              last_changed = std::max(last_changed, std::min(k, N_ - 1));
+            }
           }
         }
       }
       if (one_at_a_time && worst_k >= 0) {
-        set_active(worst_k, worst_j, worst_new);
-        last_changed = worst_k;
+        if (worst_soft) set_soft(worst_k, worst_j, worst_new);
+        else set_active(worst_k, worst_j, worst_new);
+        last_changed = std::min(worst_k, N_ - 1);
       }
       if (last_changed < 0) {
         st = Status::Converged;
@@ -517,9 +624,353 @@ class RtiSolver {
       forward(d0);
       ++sweeps;
       if (!term_.dx.allFinite()) return Status::NumericalIssue;
+      if (soft_ && kink_correct(d0, &sweeps) == -1) return Status::NumericalIssue;
     }
     info_.qp_iterations += sweeps;
     return st;
+  }
+
+  // QP with soft state bounds: a primal active-set method on the convex piecewise-quadratic
+  // problem (the QP objective plus the L1 penalties of the linearized states, subject to the
+  // linearized dynamics and the input box), monotone and finitely convergent (unlike the
+  // semismooth Newton loop above, which can cycle on the strongly coupled position kinks).
+  //   z^0: du = 0 on free inputs (u is in the box), the fixed inputs on their bounds, dx from the
+  //        linearized dynamics; soft regimes from z^0 (inside / outside), no kink.
+  //   repeat: z^ = Newton point of the working set (Riccati sweep + kink_correct);
+  //           ratio test along z -> z^ (a free input reaching its bound, a soft component reaching
+  //           a bound it must not cross in its regime); step; the blocking one joins the working
+  //           set (input fixed / kink). At z = z^ the multipliers decide: all signs right ->
+  //           optimal; else release the most violating one (fixed input -> free; kink -> outside
+  //           if |mu| > rho, inside if mu has the wrong sign).
+  // Iteration cap: max_qp_iterations plus two per soft slot and input (every change is one sweep).
+  Status qp_solve_soft(const State& d0, const Stopwatch& watch) noexcept {
+    const Ocp& o = *ocp_;
+    int sweeps = 0;
+    // Warm start: the Newton point of the previous working set (regimes, kinks with their
+    // multipliers, fixed inputs; factorized by the caller) if it is feasible for that set.
+    if (warm_soft_point(d0, &sweeps)) {
+      for (int k = 0; k < N_; ++k) {
+        zx_[k] = stages_[k].dx;
+        zu_[k] = stages_[k].du;
+      }
+      zx_[N_] = term_.dx;
+      return qp_soft_loop(d0, watch, sweeps);
+    }
+    // z^0
+    State dx = d0;
+    for (int k = 0; k < N_; ++k) {
+      Stage& s = stages_[k];
+      zx_[k] = dx;
+      for (int j = 0; j < NU; ++j) zu_[k](j) = s.active[j] != 0 ? s.w(j) : 0.0;
+      State xn = s.c;
+      xn.noalias() += s.A.lazyProduct(dx);
+      xn.noalias() += s.B.lazyProduct(zu_[k]);
+      dx = xn;
+    }
+    zx_[N_] = dx;
+    for (int k = 1; k <= N_; ++k)
+      for (int i = 0; i < NX; ++i) {
+        if (!(o.soft_weight(i) > 0.0)) {
+          soft_reg_[k][i] = 0;
+          continue;
+        }
+        const double xz = xs_[k](i) + zx_[k](i);
+        set_soft(k, i, xz > o.soft_upper(i) ? 2 : (xz < o.soft_lower(i) ? -2 : 0));
+      }
+    if (!backward(N_ - 1)) return Status::NumericalIssue;
+    return qp_soft_loop(d0, watch, sweeps);
+  }
+
+  // Newton point of the current working set, and whether it is feasible for it.
+  bool warm_soft_point(const State& d0, int* sweeps) noexcept {
+    const Ocp& o = *ocp_;
+    const double tol = 1e-9;
+    bool any = false;
+    for (int k = 1; k <= N_ && !any; ++k)
+      for (int i = 0; i < NX; ++i) any = any || soft_reg_[k][i] != 0;
+    if (!any) return false;  // nothing to warm start (the cold start is as good)
+    forward(d0);
+    ++*sweeps;
+    if (!term_.dx.allFinite()) return false;
+    if (kink_correct(d0, sweeps) != -2) return false;
+    for (int k = 0; k < N_; ++k)
+      for (int j = 0; j < NU; ++j) {
+        if (stages_[k].active[j] != 0) continue;
+        const double u = us_[k](j) + stages_[k].du(j);
+        if (u > o.u_max(j) + tol || u < o.u_min(j) - tol) return false;
+      }
+    for (int k = 1; k <= N_; ++k) {
+      const State& dxh = k < N_ ? stages_[k].dx : term_.dx;
+      for (int i = 0; i < NX; ++i) {
+        if (!(o.soft_weight(i) > 0.0)) continue;
+        const double x = xs_[k](i) + dxh(i);
+        const std::int8_t r = soft_reg_[k][i];
+        if (r == 0 && (x > o.soft_upper(i) + tol || x < o.soft_lower(i) - tol)) return false;
+        if (r == 2 && x < o.soft_upper(i) - tol) return false;
+        if (r == -2 && x > o.soft_lower(i) + tol) return false;
+      }
+    }
+    return true;
+  }
+
+  Status qp_soft_loop(const State& d0, const Stopwatch& watch, int sweeps) noexcept {
+    const Ocp& o = *ocp_;
+    const double tol = settings_.bound_tolerance;
+    int n_soft = 0;
+    for (int i = 0; i < NX; ++i) n_soft += o.soft_weight(i) > 0.0;
+    const int cap = settings_.max_qp_iterations + 2 * (n_soft * N_ + NU * N_);
+    Status st = Status::MaxIterations;
+    for (int it = 0; it < cap; ++it) {
+      forward(d0);
+      ++sweeps;
+      if (!term_.dx.allFinite()) return Status::NumericalIssue;
+      const int kc = kink_correct(d0, &sweeps);
+      if (kc == -1) return Status::NumericalIssue;
+      if (kc >= 0) {  // a dependent kink was released to its outside regime
+        if (!backward(std::min(kc, N_ - 1))) return Status::NumericalIssue;
+        continue;
+      }
+      // ratio test along z -> z^
+      double alpha = 1.0;
+      int bk = -1, bj = -1;
+      bool b_soft = false;
+      std::int8_t b_new = 0;
+      for (int k = 0; k < N_; ++k) {
+        const Stage& s = stages_[k];
+        for (int j = 0; j < NU; ++j) {
+          if (s.active[j] != 0) continue;
+          const double uz = us_[k](j) + zu_[k](j), uh = us_[k](j) + s.du(j);
+          double a = 2.0;
+          std::int8_t nb = 0;
+          if (uh > o.u_max(j) + tol) { a = (o.u_max(j) - uz) / (uh - uz); nb = 1; }
+          else if (uh < o.u_min(j) - tol) { a = (o.u_min(j) - uz) / (uh - uz); nb = -1; }
+          if (a < alpha) { alpha = std::max(a, 0.0); bk = k; bj = j; b_soft = false; b_new = nb; }
+        }
+      }
+      for (int k = 1; k <= N_; ++k) {
+        const State& dxh = k < N_ ? stages_[k].dx : term_.dx;
+        for (int i = 0; i < NX; ++i) {
+          const std::int8_t r = soft_reg_[k][i];
+          if (!(o.soft_weight(i) > 0.0) || r == 1 || r == -1) continue;
+          const double xz = xs_[k](i) + zx_[k](i), xh = xs_[k](i) + dxh(i);
+          const double lo = o.soft_lower(i), hi = o.soft_upper(i);
+          double a = 2.0;
+          std::int8_t nb = 0;
+          if (r == 0 && xh > hi + tol) { a = (hi - xz) / (xh - xz); nb = 1; }
+          else if (r == 0 && xh < lo - tol) { a = (lo - xz) / (xh - xz); nb = -1; }
+          else if (r == 2 && xh < hi - tol) { a = (xz - hi) / (xz - xh); nb = 1; }
+          else if (r == -2 && xh > lo + tol) { a = (lo - xz) / (xh - xz); nb = -1; }
+          if (a < alpha) { alpha = std::max(a, 0.0); bk = k; bj = i; b_soft = true; b_new = nb; }
+        }
+      }
+      // step z += alpha (z^ - z)
+      for (int k = 0; k < N_; ++k) {
+        zx_[k] += alpha * (stages_[k].dx - zx_[k]);
+        zu_[k] += alpha * (stages_[k].du - zu_[k]);
+      }
+      zx_[N_] += alpha * (term_.dx - zx_[N_]);
+      if (bk >= 0) {  // blocked: the constraint joins the working set
+        if (b_soft) {
+          soft_reg_[bk][bj] = b_new;  // kink; its multiplier starts from the current slope
+          zx_[bk](bj) = (b_new > 0 ? o.soft_upper(bj) : o.soft_lower(bj)) - xs_[bk](bj);
+          if (!backward(std::min(bk, N_ - 1))) return Status::NumericalIssue;
+        } else {
+          set_active(bk, bj, b_new);
+          zu_[bk](bj) = stages_[bk].w(bj);
+          if (!backward(bk)) return Status::NumericalIssue;
+        }
+      } else {  // at the Newton point: multipliers
+        double worst = 0.0;
+        int wk = -1, wj = -1;
+        bool w_soft = false;
+        std::int8_t w_new = 0;
+        for (int k = 0; k < N_; ++k) {
+          const Stage& s = stages_[k];
+          for (int j = 0; j < NU; ++j) {
+            const double v = s.active[j] > 0 ? s.g(j) : (s.active[j] < 0 ? -s.g(j) : 0.0);
+            if (v > tol && v > worst) { worst = v; wk = k; wj = j; w_soft = false; w_new = 0; }
+          }
+        }
+        for (int k = 1; k <= N_; ++k) {
+          const State& qe = k < N_ ? stages_[k].qe : term_.qe;
+          for (int i = 0; i < NX; ++i) {
+            const std::int8_t r = soft_reg_[k][i];
+            if (r != 1 && r != -1) continue;
+            const double rho = o.soft_weight(i), dtol = tol * (1.0 + rho);
+            const double mu = r > 0 ? qe(i) : -qe(i);  // in [0, rho] when right
+            double v = 0.0;
+            std::int8_t nr = r;
+            if (mu > rho + dtol) { v = (mu - rho) / (1.0 + rho); nr = static_cast<std::int8_t>(2 * r); }
+            else if (mu < -dtol) { v = -mu / (1.0 + rho); nr = 0; }
+            if (nr != r && v > worst) { worst = v; wk = k; wj = i; w_soft = true; w_new = nr; }
+          }
+        }
+        if (wk < 0) {
+          st = Status::Converged;
+          break;
+        }
+        if (w_soft) {
+          set_soft(wk, wj, w_new);
+          if (!backward(std::min(wk, N_ - 1))) return Status::NumericalIssue;
+        } else {
+          set_active(wk, wj, 0);
+          if (!backward(wk)) return Status::NumericalIssue;
+        }
+      }
+      if (settings_.max_time_s > 0.0 && watch.elapsed_s() > settings_.max_time_s) {
+        st = Status::Timeout;
+        break;
+      }
+    }
+    if (st != Status::Converged) {
+      // return the last (feasible) iterate z as the step; duals of the last Newton point
+      for (int k = 0; k < N_; ++k) {
+        stages_[k].dx = zx_[k];
+        stages_[k].du = zu_[k];
+      }
+      term_.dx = zx_[N_];
+    }
+    info_.qp_iterations += sweeps;
+    return st;
+  }
+
+  // Soft regime change of (node k, component i); the linear term qe follows the regime (a new
+  // kink keeps its current value as the starting multiplier: kink_correct computes it).
+  void set_soft(int k, int i, std::int8_t next) noexcept {
+    soft_reg_[k][i] = next;
+    State& qe = k < N_ ? stages_[k].qe : term_.qe;
+    const double rho = ocp_->soft_weight(i);
+    if (next == 0) qe(i) = 0.0;
+    else if (next == 2) qe(i) = rho;
+    else if (next == -2) qe(i) = -rho;
+  }
+
+  // Impose the kink equalities x_k,i + dx_k,i = bound exactly on the current factorization:
+  // dx(mu + dmu) = dx(mu) + S dmu with S_jl the response of kink j to a unit linear term at kink l
+  // (detail::riccati_unit_response), S = -G H^-1 G^T (negative definite for independent kinks);
+  // solve the small dense system by Cholesky of -S, add dmu to qe, one vector-exact re-solve
+  // (backward from the highest kink node, forward). Returns -2 when done (or no kink), -1 on a
+  // numerical failure, or the node whose kink was released (dependent on the others or on the fixed
+  // inputs: e.g. a state the inputs cannot move), which is then given its outside regime.
+  int kink_correct(const State& d0, int* sweeps) noexcept {
+    const Ocp& o = *ocp_;
+    int m = 0, top = 0;
+    for (int k = 1; k <= N_; ++k)
+      for (int i = 0; i < NX; ++i) {
+        const std::int8_t r = soft_reg_[k][i];
+        if (r != 1 && r != -1) continue;
+        if (m >= m_max_) {  // more kinks than input degrees of freedom: release this one
+          set_soft(k, i, static_cast<std::int8_t>(2 * r));
+          return k;
+        }
+        cnode_[m] = k;
+        ccomp_[m] = i;
+        top = std::max(top, k);
+        ++m;
+      }
+    if (m == 0) return -2;
+    double* S = schur_.data();
+    for (int l = 0; l < m; ++l) {
+      double* col = S + static_cast<std::size_t>(l) * m;
+      if (rate_)
+        detail::riccati_unit_response<NZ, NU>(aug_.data(), N_, cnode_[l], ccomp_[l], kbuf_.data(),
+                                              cnode_.data(), ccomp_.data(), m, col);
+      else
+        detail::riccati_unit_response<NX, NU>(stages_.data(), N_, cnode_[l], ccomp_[l], kbuf_.data(),
+                                              cnode_.data(), ccomp_.data(), m, col);
+    }
+    // M = -(S + S^T) / 2 (column-major m x m), rhs = -(bound - x - dx)
+    double scale = 0.0;
+    for (int j = 0; j < m; ++j) {
+      const int k = cnode_[j], i = ccomp_[j];
+      const State& dx = k < N_ ? stages_[k].dx : term_.dx;
+      const double bound = soft_reg_[k][i] > 0 ? o.soft_upper(i) : o.soft_lower(i);
+      schur_rhs_[j] = -(bound - xs_[k](i) - dx(i));
+      scale = std::max(scale, -S[static_cast<std::size_t>(j) * m + j]);
+    }
+    for (int l = 0; l < m; ++l)
+      for (int j = l; j < m; ++j) {
+        const double v = -0.5 * (S[static_cast<std::size_t>(l) * m + j] + S[static_cast<std::size_t>(j) * m + l]);
+        S[static_cast<std::size_t>(l) * m + j] = v;
+        S[static_cast<std::size_t>(j) * m + l] = v;
+      }
+    // in-place Cholesky (lower, column-major); a pivot below 1e-12 of the largest diagonal marks
+    // a kink that cannot be imposed independently: release it
+    for (int j = 0; j < m; ++j) {
+      double d = S[static_cast<std::size_t>(j) * m + j];
+      for (int q = 0; q < j; ++q) d -= S[static_cast<std::size_t>(q) * m + j] * S[static_cast<std::size_t>(q) * m + j];
+      if (!(d > 1e-12 * scale) || !std::isfinite(d)) {
+        if (!std::isfinite(d)) return -1;
+        const int k = cnode_[j], i = ccomp_[j];
+        set_soft(k, i, static_cast<std::int8_t>(2 * soft_reg_[k][i]));
+        return k;
+      }
+      const double ljj = std::sqrt(d);
+      S[static_cast<std::size_t>(j) * m + j] = ljj;
+      for (int r = j + 1; r < m; ++r) {
+        double v = S[static_cast<std::size_t>(j) * m + r];
+        for (int q = 0; q < j; ++q) v -= S[static_cast<std::size_t>(q) * m + r] * S[static_cast<std::size_t>(q) * m + j];
+        S[static_cast<std::size_t>(j) * m + r] = v / ljj;
+      }
+    }
+    double* y = schur_rhs_.data();  // (-S) dmu = -(target - current): dmu = L^-T L^-1 rhs
+    for (int j = 0; j < m; ++j) {
+      double v = y[j];
+      for (int q = 0; q < j; ++q) v -= S[static_cast<std::size_t>(q) * m + j] * y[q];
+      y[j] = v / S[static_cast<std::size_t>(j) * m + j];
+    }
+    for (int j = m - 1; j >= 0; --j) {
+      double v = y[j];
+      for (int q = j + 1; q < m; ++q) v -= S[static_cast<std::size_t>(j) * m + q] * y[q];
+      y[j] = v / S[static_cast<std::size_t>(j) * m + j];
+    }
+    for (int j = 0; j < m; ++j) {
+      const int k = cnode_[j];
+      State& qe = k < N_ ? stages_[k].qe : term_.qe;
+      qe(ccomp_[j]) += y[j];
+      if (!std::isfinite(qe(ccomp_[j]))) return -1;
+    }
+    if (!backward(std::min(top, N_ - 1))) return -1;
+    forward(d0);
+    ++*sweeps;
+    if (!term_.dx.allFinite()) return -1;
+    return -2;
+  }
+
+  // Soft regimes and multipliers of the NLP point consistent with the current OCP weights:
+  // outside regimes carry +-rho, inside 0, kinks their last multiplier; unweighted components 0.
+  void sync_soft_multipliers() noexcept {
+    const Ocp& o = *ocp_;
+    for (int k = 1; k <= N_; ++k)
+      for (int i = 0; i < NX; ++i) {
+        const double rho = o.soft_weight(i);
+        std::int8_t& r = soft_reg_[k][i];
+        if (!(rho > 0.0)) r = 0;
+        if (r == 0) gamma_[k](i) = 0.0;
+        else if (r == 2) gamma_[k](i) = rho;
+        else if (r == -2) gamma_[k](i) = -rho;
+        else gamma_[k](i) = std::clamp(gamma_[k](i), r > 0 ? 0.0 : -rho, r > 0 ? rho : 0.0);
+      }
+  }
+
+  // NLP optimality of the soft terms at x with multiplier g: the natural residual
+  // |x - prox_phi(x + g)| of g in the subdifferential of phi = rho max(0, lo - x, x - hi)
+  // (zero iff the inclusion holds), and the sign/size condition |g| <= rho.
+  double soft_residual(const State& x, const State& g) const noexcept {
+    const Ocp& o = *ocp_;
+    double res = 0.0;
+    for (int i = 0; i < NX; ++i) {
+      const double rho = o.soft_weight(i);
+      if (!(rho > 0.0)) continue;
+      const double y = x(i) + g(i), lo = o.soft_lower(i), hi = o.soft_upper(i);
+      double pr = y;  // prox of the L1 penalty at y (lo < hi)
+      if (y > hi + rho) pr = y - rho;
+      else if (y >= hi) pr = hi;
+      else if (y < lo - rho) pr = y + rho;
+      else if (y <= lo) pr = lo;
+      res = std::max(res, std::abs(x(i) - pr));
+    }
+    return res;
   }
 
   // Augmented stage k of the rate penalty from the plain stage data (d = u_k - u_{k-1}).
@@ -548,13 +999,17 @@ class RtiSolver {
   // Backward sweep of stages [0, from] on the plain or the augmented (rate penalty) structure;
   // the active set lives in stages_ and is copied to the augmented stages it concerns.
   bool backward(int from) noexcept {
-    if (!rate_) return detail::riccati_backward<NX, NU>(stages_.data(), term_, N_, from);
+    // A's structure (detail/fast_step.hpp): position columns are unit vectors, attitude rows
+    // (and the rate rows of the augmented A, all zero) are diagonal
+    if (!rate_) return detail::riccati_backward<NX, NU, 3, 6>(stages_.data(), term_, N_, from);
     const int f = std::min(from, N_ - 1);
     for (int k = 0; k <= f; ++k) {
       for (int j = 0; j < NU; ++j) aug_[k].active[j] = stages_[k].active[j];
       aug_[k].w = stages_[k].w;
+      aug_[k].qe.template head<NX>() = stages_[k].qe;
     }
-    return detail::riccati_backward<NZ, NU>(aug_.data(), term_aug_, N_, from);
+    term_aug_.qe.template head<NX>() = term_.qe;
+    return detail::riccati_backward<NZ, NU, 3, 6>(aug_.data(), term_aug_, N_, from);
   }
 
   // Forward sweep; with the rate penalty the solution is copied back to the plain stages.
@@ -601,6 +1056,16 @@ class RtiSolver {
     xs_[N_] += term_.dx;
     lam_[N_] = term_.lambda;
     info_.active_bounds = active;
+    if (soft_) {
+      int kinks = 0;
+      for (int k = 1; k <= N_; ++k) {
+        gamma_[k] = k < N_ ? stages_[k].qe : term_.qe;
+        for (int i = 0; i < NX; ++i) kinks += soft_reg_[k][i] == 1 || soft_reg_[k][i] == -1;
+      }
+      info_.soft_kinks = kinks;
+    } else {
+      for (auto& g : gamma_) g.setZero();
+    }
   }
 
   double plan_cost() const noexcept { return ocp_->cost(xs_.data(), us_.data()); }
@@ -660,6 +1125,17 @@ class RtiSolver {
   std::vector<StageAug> aug_;
   TerminalAug term_aug_;
   bool rate_ = false;  // rate penalty on at the last linearization
+  bool soft_ = false;  // soft state bounds on at the last linearization
+  using SoftRegimes = std::array<std::int8_t, NX>;
+  std::vector<State> gamma_;            // soft-bound multipliers (subgradients) per node
+  std::vector<SoftRegimes> soft_reg_;   // soft regimes per node (node 0 unused)
+  int m_max_ = 0;                       // capacity of the kink system
+  std::vector<int> cnode_, ccomp_;
+  std::vector<double> schur_, schur_rhs_;
+  std::vector<Input> kbuf_;
+  std::vector<State> zx_;  // primal iterate of the soft-bound QP (dx, du)
+  std::vector<Input> zu_;
+  detail::StepConstants step_consts_;
   RtiInfo info_;
   double kkt_ = 0.0;
   bool initialized_ = false, prepared_ = false, fed_back_ = false;
