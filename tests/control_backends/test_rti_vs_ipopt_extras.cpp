@@ -144,7 +144,9 @@ TEST(RtiVsIpoptExtras, RateTermDecreasesAsItsWeightGrows) {
     ASSERT_TRUE(rti.initialize(x0));
     ASSERT_EQ(rti.solve(x0).status, Status::Converged) << w;
     const double g = rate_sum();
-    if (w == 1e-9) EXPECT_LT((rti.input(0) - u_free).cwiseAbs().maxCoeff(), 1e-6);
+    if (w == 1e-9) {
+      EXPECT_LT((rti.input(0) - u_free).cwiseAbs().maxCoeff(), 1e-6);
+    }
     EXPECT_LE(g, last * (1.0 + 1e-9)) << w;
     last = g;
   }
