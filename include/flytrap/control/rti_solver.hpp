@@ -423,12 +423,13 @@ class RtiSolver {
       Stage& s = stages_[k];
       const State& x = xs_[k];
       const Input& u = us_[k];
-      const State xn = detail::fast_step(o.model.params, step_consts_, x, u, o.params(k), s.A, s.B);
+      double trig[4];  // cos / sin of roll and pitch at x (from the linearization)
+      const State xn = detail::fast_step(o.model.params, step_consts_, x, u, o.params(k), s.A, s.B, trig);
       s.c = xn - xs_[k + 1];
       // Gauss-Newton terms of 1/2 ||h - y||_W^2 (structured: h is the identity on x(0..7), u(0..1)
       // and h_10 = cos(pitch) cos(roll) T - g).
       const auto& y = o.stage_reference(k);
-      const double cr = std::cos(x(6)), sr = std::sin(x(6)), cp = std::cos(x(7)), sp = std::sin(x(7));
+      const double cr = trig[0], sr = trig[1], cp = trig[2], sp = trig[3];
       const double j6 = -cp * sr * u(2), j7 = -sp * cr * u(2), jT = cp * cr;
       const double r10 = cp * cr * u(2) - g - y(10);
       s.Q.setZero();

@@ -37,11 +37,14 @@ struct StepConstants {
 };
 
 /// x+ = phi(x, u, w) with A, B (both required). Equals QuadrotorModel<double>::step to rounding.
+/// `trig0`, if given, receives cos / sin of the initial roll and pitch (cr, sr, cp, sp), which the
+/// caller's Gauss-Newton terms need as well.
 inline Eigen::Matrix<double, 9, 1> fast_step(const QuadrotorParams& q, const StepConstants& sc,
                                              const Eigen::Matrix<double, 9, 1>& x,
                                              const Eigen::Vector3d& u, const Eigen::Vector4d& w,
                                              Eigen::Matrix<double, 9, 9>& A,
-                                             Eigen::Matrix<double, 9, 3>& B) noexcept {
+                                             Eigen::Matrix<double, 9, 3>& B,
+                                             double* trig0 = nullptr) noexcept {
   using Vec3 = Eigen::Vector3d;
   using Mat3 = Eigen::Matrix3d;
   using Sens = Eigen::Matrix<double, 3, 9>;  // columns: v0 v1 v2 roll pitch yaw rr pr T
@@ -56,17 +59,29 @@ inline Eigen::Matrix<double, 9, 1> fast_step(const QuadrotorParams& q, const Ste
   const double cy = std::cos(yaw), sy = std::sin(yaw);
 
   // Per distinct attitude i (t = 0, dt/2, dt): R, R D R^T, the body axes of the Euler angles.
-  Mat3 Ri[3], Mi[3];
+  Mat3 Ri[3], Fvi[3];  // rotation and dF/dv = -sT R D R^T per distinct attitude
   Vec3 ax_pitch[3], ax_yaw[3];
   for (int i = 0; i < 3; ++i) {
     const double roll = sc.er[i] * r0 + kr * (1.0 - sc.er[i]) * rr;
     const double pitch = sc.ep[i] * p0 + kp * (1.0 - sc.ep[i]) * pr;
     const double cr = std::cos(roll), sr = std::sin(roll), cp = std::cos(pitch), sp = std::sin(pitch);
+    if (i == 0 && trig0) {
+      trig0[0] = cr;
+      trig0[1] = sr;
+      trig0[2] = cp;
+      trig0[3] = sp;
+    }
     Mat3& R = Ri[i];
-    R << cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,  //
-        sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,   //
-        -sp, cp * sr, cp * cr;
-    Mi[i].noalias() = (R * d.asDiagonal()).lazyProduct(R.transpose());
+    R(0, 0) = cy * cp;
+    R(0, 1) = cy * sp * sr - sy * cr;
+    R(0, 2) = cy * sp * cr + sy * sr;
+    R(1, 0) = sy * cp;
+    R(1, 1) = sy * sp * sr + cy * cr;
+    R(1, 2) = sy * sp * cr - cy * sr;
+    R(2, 0) = -sp;
+    R(2, 1) = cp * sr;
+    R(2, 2) = cp * cr;
+    Fvi[i].noalias() = (R * (-sT * d).asDiagonal()).lazyProduct(R.transpose());
     ax_pitch[i] = Vec3(0.0, cr, -sr);
     ax_yaw[i] = R.row(2).transpose();  // R^T e3
   }
@@ -105,7 +120,12 @@ inline Eigen::Matrix<double, 9, 1> fast_step(const QuadrotorParams& q, const Ste
     Fang.noalias() = R.lazyProduct(C);
     Fang *= sT;
     Sens dk;
-    dk.noalias() = (-sT * Mi[ia]).lazyProduct(dvs);
+    if (st == 0) {  // dvs = [I 0]
+      dk.leftCols<3>() = Fvi[ia];
+      dk.rightCols<6>().setZero();
+    } else {
+      dk.noalias() = Fvi[ia].lazyProduct(dvs);
+    }
     const double er = sc.er[ia], ep = sc.ep[ia];
     dk.col(cR) += Fang.col(0) * er;
     dk.col(cRR) += Fang.col(0) * (kr * (1.0 - er));
