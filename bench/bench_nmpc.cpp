@@ -11,6 +11,8 @@
 // Snapshot benchmarks (the same problem every iteration: the state and references of t = 5 s on
 // the R = 25 m circle, and the warm start = the previous control step's solution shifted by 0.01 s):
 //   BM_NmpcRtiRate/N         as BM_NmpcRti with the input-rate penalty on (u_prev = last command)
+//   BM_NmpcRtiSoft/N         as BM_NmpcRti with soft arena walls 0.2 m inside the circle (exact L1,
+//                            rho = 1000): the walls cut the reference, kinks along the horizon
 //   BM_NmpcSqpWarm/N         our SQP to KKT < 1e-9 from the warm start
 //   BM_NmpcSqpCold/N         our SQP to KKT < 1e-9 from a feed-forward rollout
 //   BM_IpoptSqpEquivalent/N  Ipopt to the same tolerance from the same warm start (primal)
@@ -73,9 +75,14 @@ double thread_cpu_s() {
 }
 
 // Closed loop at 100 Hz; times prepare+feedback (or feedback only).
-void closed_loop(benchmark::State& state, double R, bool feedback_only, bool rate = false) {
+void closed_loop(benchmark::State& state, double R, bool feedback_only, bool rate = false,
+                 bool soft = false) {
   const int N = static_cast<int>(state.range(0));
   TrackingOcp ocp(N, 0.1);
+  if (soft) {  // arena walls 0.2 m inside the circle (|x|, |y| <= R - 0.2), altitude band, rho 1000
+    ocp.set_soft_position_box(Eigen::Vector3d(-R + 0.2, -R + 0.2, -1.0), Eigen::Vector3d(R - 0.2, R - 0.2, 1.0),
+                              1000.0);
+  }
   if (rate) {  // input-rate penalty (12-state augmented Riccati), u_prev = last command
     ocp.rate_weight << 20.0, 20.0, 1.0;
     ocp.u_prev << 0.0, 0.0, ocp.model.params.gravity;
@@ -92,7 +99,7 @@ void closed_loop(benchmark::State& state, double R, bool feedback_only, bool rat
     x = ocp.model.step(x, u, ocp.params(0), 0.01);
     if (rate) ocp.u_prev = u;
   }
-  double active = 0, sweeps = 0, fails = 0;
+  double active = 0, sweeps = 0, fails = 0, kinks = 0;
   for (auto _ : state) {
     set_refs(ocp, t, R);
     double t0 = thread_cpu_s();
@@ -101,6 +108,7 @@ void closed_loop(benchmark::State& state, double R, bool feedback_only, bool rat
     const RtiInfo& info = solver.feedback(x);
     state.SetIterationTime(thread_cpu_s() - t0);
     active += info.active_bounds;
+    kinks += info.soft_kinks;
     sweeps += info.qp_iterations;
     fails += !flytrap::usable(info.status);
     x = ocp.model.step(x, info.u, ocp.params(0), 0.01);
@@ -110,6 +118,7 @@ void closed_loop(benchmark::State& state, double R, bool feedback_only, bool rat
   const double n = static_cast<double>(state.iterations());
   state.counters["active_bounds"] = active / n;
   state.counters["qp_sweeps"] = sweeps / n;
+  if (soft) state.counters["soft_kinks"] = kinks / n;
   state.counters["failures"] = fails;
 }
 
@@ -117,6 +126,7 @@ void BM_NmpcRti(benchmark::State& s) { closed_loop(s, 25.0, false); }
 void BM_NmpcFeedback(benchmark::State& s) { closed_loop(s, 25.0, true); }
 void BM_NmpcRtiBoundsActive(benchmark::State& s) { closed_loop(s, 10.0, false); }
 void BM_NmpcRtiRate(benchmark::State& s) { closed_loop(s, 25.0, false, true); }
+void BM_NmpcRtiSoft(benchmark::State& s) { closed_loop(s, 25.0, false, false, true); }
 
 // Snapshot of t = 5 s on the R = 25 m circle: the OCP, the state, the warm start.
 struct Snapshot {
@@ -219,6 +229,7 @@ BENCHMARK(BM_NmpcRti) FLYTRAP_NMPC_SIZES->UseManualTime()->Unit(benchmark::kMicr
 BENCHMARK(BM_NmpcFeedback) FLYTRAP_NMPC_SIZES->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NmpcRtiBoundsActive) FLYTRAP_NMPC_SIZES->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NmpcRtiRate) FLYTRAP_NMPC_SIZES->UseManualTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_NmpcRtiSoft) FLYTRAP_NMPC_SIZES->UseManualTime()->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NmpcSqpWarm) FLYTRAP_NMPC_SIZES->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_NmpcSqpCold) FLYTRAP_NMPC_SIZES->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_IpoptSqpEquivalent) FLYTRAP_NMPC_SIZES->Unit(benchmark::kMicrosecond);
