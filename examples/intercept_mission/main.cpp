@@ -45,6 +45,8 @@ struct Options {
   bool quiet = false;
   std::string controller = "nmpc";
   double max_wall = 120.0;
+  std::string strategy = "chase";
+  bool end_at_catch = false;
 };
 
 void usage(FILE* f) {
@@ -52,7 +54,7 @@ void usage(FILE* f) {
                "usage: flytrap-mission [--scenario FILE] [--seed N] [--target-speed V]\n"
                "                       [--wind calm|light|moderate] [--duration S] [--task ball|balloons|both]\n"
                "                       [--trials N --jobs J] [--out DIR] [--json] [--controller nmpc|pid]\n"
-               "                       [--max-wall S] [--quiet]\n"
+               "                       [--max-wall S] [--quiet] [--strategy chase|intercept] [--end-at-catch]\n"
                "  --scenario FILE   scenario JSON (default: built-in defaults = examples/scenarios/default.json)\n"
                "  --seed N          seed of the (first) trial (default 1 or the scenario's)\n"
                "  --target-speed V  target speed for the whole trial [m/s] (default: the scenario's 8 then 5)\n"
@@ -64,7 +66,9 @@ void usage(FILE* f) {
                "  --out DIR         write CSV logs and gnuplot PNG plots to DIR\n"
                "  --json            print one JSON object instead of the text summary\n"
                "  --controller C    nmpc (default) | pid (the cascaded PD adapter)\n"
-               "  --max-wall S      end a trial that uses more wall time than this (default 120)\n");
+               "  --max-wall S      end a trial that uses more wall time than this (default 120)\n"
+               "  --strategy S      chase (default, the paper's) | intercept (predictive, on the learned figure eight)\n"
+               "  --end-at-catch    end each trial at the catch (no delivery and landing; for campaigns)\n");
 }
 
 bool parse(int argc, char** argv, Options& o, std::string& err) {
@@ -146,6 +150,16 @@ bool parse(int argc, char** argv, Options& o, std::string& err) {
         err = "--controller: '" + o.controller + "' is not nmpc or pid";
         return false;
       }
+    } else if (a == "--strategy") {
+      const char* v = need("--strategy");
+      if (!v) return false;
+      o.strategy = v;
+      if (o.strategy != "chase" && o.strategy != "intercept") {
+        err = "--strategy: '" + o.strategy + "' is not chase or intercept";
+        return false;
+      }
+    } else if (a == "--end-at-catch") {
+      o.end_at_catch = true;
     } else if (a == "--max-wall") {
       if (!num("--max-wall", 1, 1e5, x)) return false;
       o.max_wall = x;
@@ -190,6 +204,7 @@ nlohmann::json trial_json(const TrialResult& r) {
   j["sim_time_s"] = r.sim_time_s;
   j["first_detection_s"] = r.first_detection_s;
   j["catch_time_s"] = r.catch_time_s;
+  j["capture_relative_speed_mps"] = r.caught ? nlohmann::json(r.capture_relative_speed) : nlohmann::json(nullptr);
   j["time_to_catch_s"] = r.time_to_catch_s;
   j["attempts"] = r.attempts;
   j["min_target_clearance_m"] = r.min_target_clearance;
@@ -209,7 +224,11 @@ nlohmann::json trial_json(const TrialResult& r) {
   nlohmann::json att = nlohmann::json::array();
   for (const auto& a : r.attempt_log)
     att.push_back({{"start_s", a.start_s}, {"end_s", a.end_s}, {"caught", a.caught},
-                   {"min_ball_distance_m", a.min_ball_distance}, {"relative_speed_mps", a.relative_speed}});
+                   {"min_ball_distance_m", a.min_ball_distance}, {"relative_speed_mps", a.relative_speed},
+                   {"closest_along_cross_vertical_m", {a.along, a.cross, a.vertical}},
+                   {"estimate_error_along_cross_vertical_m", {a.est_along, a.est_cross, a.est_vertical}},
+                   {"estimate_age_s", a.est_age},
+                   {"tracking_error_along_cross_vertical_m", {a.track_along, a.track_cross, a.track_vertical}}});
   j["attempt_log"] = att;
   return j;
 }
@@ -262,6 +281,28 @@ set output dir."/solve_times.png"
 set title "Controller (NMPC) time per call"
 set xlabel "t [s]"; set ylabel "[us]"
 plot f u 1:21 w l lw 1 lc rgb "#d55e00" t "solve time"
+# interception (the catch attempts): fitted figure eight, predicted and actual ball, planned and
+# flown path; CATCH_BALL samples only (state_id 5) for the planned / flown / predicted curves
+c = dir."/curve.csv"
+set output dir."/intercept_top.png"
+set title "Interception, top view: fitted curve, predicted vs actual ball, planned vs flown (CATCH\_BALL)"
+set xlabel "x [m]"; set ylabel "y [m]"
+set size ratio -1
+plot c u 1:2 w l lw 1 dt 2 lc rgb "#555555" t "fitted figure eight (target)", \
+     f u ($3==5?$14:1/0):15 w l lw 2 lc rgb "#e69f00" t "ball (actual)", \
+     f u ($3==5 && $35==1?$32:1/0):33 w l lw 1 dt 3 lc rgb "#d55e00" t "ball (predicted)", \
+     f u ($3==5?$29:1/0):30 w l lw 2 dt 2 lc rgb "#009e73" t "planned CoM", \
+     f u ($3==5?$4:1/0):5 w l lw 2 lc rgb "#0072b2" t "flown CoM"
+set size noratio
+set output dir."/intercept_time.png"
+set title "Interception: height and ball-gripper distance over the catch attempts"
+set xlabel "t [s]"; set ylabel "z [m]"
+set y2label "distance [m]"; set y2tics; set ytics nomirror
+plot f u 1:($3==5?$16:1/0) w l lw 2 lc rgb "#e69f00" t "ball z (actual)", \
+     f u 1:($3==5 && $35==1?$34:1/0) w l lw 1 dt 3 lc rgb "#d55e00" t "ball z (predicted)", \
+     f u 1:($3==5?$31+0.30:1/0) w l lw 2 dt 2 lc rgb "#009e73" t "planned gripper z", \
+     f u 1:($3==5?$6+0.30:1/0) w l lw 2 lc rgb "#0072b2" t "flown gripper z", \
+     f u 1:($3==5?$19:1/0) axes x1y2 w l lw 1 lc rgb "#000000" t "ball - gripper distance"
 )GP";
 
 bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err) {
@@ -277,25 +318,37 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
     return false;
   }
   f << "t,state,state_id,x,y,z,vx,vy,vz,speed,tx,ty,tz,bx,by,bz,ex,ey,ball_distance,clearance,solve_us,"
-       "ball_est_valid,tvx,tvy,tvz,refx,refy,refz\n";
+       "ball_est_valid,tvx,tvy,tvz,refx,refy,refz,planx,plany,planz,pbx,pby,pbz,debug_valid\n";
   const auto& L = m.log();
   for (std::size_t i = 0; i < L.size(); ++i) {
     const auto& s = L[i];
     Eigen::Vector3d tv = Eigen::Vector3d::Zero();
     if (i > 0) tv = (s.target - L[i - 1].target) / std::max(1e-6, s.t - L[i - 1].t);
-    char line[512];
+    char line[768];
     std::snprintf(line, sizeof line,
                   "%.3f,%s,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.4f,%.3f,"
-                  "%.1f,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n",
+                  "%.1f,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d\n",
                   s.t, std::string(mission::to_string(s.state)).c_str(), static_cast<int>(s.state), s.interceptor.x(),
                   s.interceptor.y(), s.interceptor.z(), s.interceptor_velocity.x(), s.interceptor_velocity.y(),
                   s.interceptor_velocity.z(), s.speed, s.target.x(), s.target.y(), s.target.z(), s.ball.x(), s.ball.y(),
                   s.ball.z(), s.estimate.x(), s.estimate.y(), s.ball_distance, s.target_clearance, s.solve_time_us,
                   s.ball_estimate_valid ? 1 : 0, tv.x(), tv.y(), tv.z(), s.reference.x(), s.reference.y(),
-                  s.reference.z());
+                  s.reference.z(), s.planned.x(), s.planned.y(), s.planned.z(), s.predicted_ball.x(),
+                  s.predicted_ball.y(), s.predicted_ball.z(), s.debug_valid ? 1 : 0);
     f << line;
   }
   f.close();
+  {
+    std::ofstream c(dir + "/curve.csv");  // the learned figure eight (intercept strategy), else empty
+    c << "x,y,z\n";
+    if (const auto* is = m.intercept(); is != nullptr && is->learner().last_fit().perimeter > 0) {
+      const auto& fit = is->learner().last_fit();
+      for (int k = 0; k <= 720; ++k) {
+        const Eigen::Vector3d p = fit.curve.point(2.0 * M_PI * k / 720.0);
+        c << p.x() << ',' << p.y() << ',' << p.z() << '\n';
+      }
+    }
+  }
   {
     std::ofstream g(dir + "/plot_mission.gp");
     g << kPlotScript;
@@ -308,9 +361,9 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
   return true;
 }
 
-void print_summary(const TrialResult& r, const sim::Scenario& sc) {
-  std::printf("\nflytrap-mission summary (seed %llu, target %.1f m/s, wind %s)\n",
-              static_cast<unsigned long long>(r.seed), sc.target.speed_fast, sim::to_string(sc.wind.preset));
+void print_summary(const TrialResult& r, const sim::Scenario& sc, const char* strategy) {
+  std::printf("\nflytrap-mission summary (seed %llu, target %.1f m/s, wind %s, strategy %s)\n",
+              static_cast<unsigned long long>(r.seed), sc.target.speed_fast, sim::to_string(sc.wind.preset), strategy);
   std::printf("  result                 : %s (%s, %.1f s simulated)\n", r.caught ? "BALL CAUGHT" : "not caught",
               r.end_reason.c_str(), r.sim_time_s);
   std::printf("  delivered              : %s\n", r.delivered ? "yes" : "no");
@@ -319,8 +372,10 @@ void print_summary(const TrialResult& r, const sim::Scenario& sc) {
     std::printf("  catch                  : at %.1f s, %.1f s after the first detection\n", r.catch_time_s, r.time_to_catch_s);
   std::printf("  attempts               : %d (%d missed)\n", r.attempts, r.misses);
   for (const auto& a : r.attempt_log)
-    std::printf("    %6.1f - %6.1f s  %-7s closest %.2f m at %.2f m/s relative\n", a.start_s, a.end_s,
-                a.caught ? "caught" : "miss", a.caught ? 0.0 : a.min_ball_distance, a.relative_speed);
+    std::printf("    %6.1f - %6.1f s  %-7s closest %.2f m (along %+.2f cross %+.2f vert %+.2f; estimate error %+.2f %+.2f %+.2f)"
+                " at %.2f m/s relative\n",
+                a.start_s, a.end_s, a.caught ? "caught" : "miss", a.caught ? 0.0 : a.min_ball_distance, a.along, a.cross,
+                a.vertical, a.est_along, a.est_cross, a.est_vertical, a.relative_speed);
   std::printf("  min distance to target : %.2f m (hull to body; <0 is a collision), collisions %d, tether contacts %d\n",
               r.min_target_clearance, r.collisions, r.tether_contacts);
   std::printf("  geofence violations    : %d\n", r.geofence_violations);
@@ -363,6 +418,8 @@ int main(int argc, char** argv) {
   ms.task = o.task == "ball" ? mission::Task::Ball : o.task == "balloons" ? mission::Task::Balloons : mission::Task::Both;
   ms.controller = o.controller == "pid" ? mission::ControllerKind::Pid : mission::ControllerKind::Nmpc;
   ms.max_wall_s = o.max_wall;
+  ms.strategy = o.strategy == "intercept" ? mission::InterceptStrategy::Intercept : mission::InterceptStrategy::Chase;
+  ms.end_at_catch = o.end_at_catch;
 
   if (o.trials == 1) {
     auto runner = std::make_unique<MissionRunner>();
@@ -385,6 +442,7 @@ int main(int argc, char** argv) {
     if (o.json) {
       nlohmann::json j;
       j["trials"] = 1;
+      j["strategy"] = o.strategy;
       j["caught"] = r.caught ? 1 : 0;
       j["trial_success_rate"] = r.caught ? 1.0 : 0.0;
       j["attempts"] = r.attempts;
@@ -398,7 +456,7 @@ int main(int argc, char** argv) {
       j["per_trial"] = nlohmann::json::array({trial_json(r)});
       std::printf("%s\n", j.dump(2).c_str());
     } else {
-      print_summary(r, sc);
+      print_summary(r, sc, o.strategy.c_str());
       if (!o.out.empty())
         std::printf("  logs and plots         : %s%s\n", o.out.c_str(), plots_ok ? "" : (" (" + plot_err + ")").c_str());
     }
@@ -439,7 +497,8 @@ int main(int argc, char** argv) {
   const double wall_s = wall.elapsed_s();
   int caught = 0, attempts = 0, collisions = 0, violations = 0, popped = 0, ended = 0, tether = 0;
   double sim_total = 0;
-  std::vector<double> ttc;
+  std::vector<double> ttc, miss, vrel;
+  std::vector<double> miss_abs[3], est_abs[3], trk_abs[3];
   for (const auto& r : results) {
     caught += r.caught;
     attempts += r.attempts;
@@ -448,7 +507,23 @@ int main(int argc, char** argv) {
     popped += r.balloons_popped;
     tether += r.tether_contacts;
     sim_total += r.sim_time_s;
-    if (r.end_reason != "done" && r.end_reason != "time") ++ended;
+    if (r.end_reason != "done" && r.end_reason != "time" && r.end_reason != "caught") ++ended;
+    for (const auto& a : r.attempt_log) {
+      if (a.caught) continue;
+      miss.push_back(a.min_ball_distance);
+      miss_abs[0].push_back(std::abs(a.along));
+      miss_abs[1].push_back(std::abs(a.cross));
+      miss_abs[2].push_back(std::abs(a.vertical));
+      if (std::isfinite(a.est_along)) {
+        est_abs[0].push_back(std::abs(a.est_along));
+        est_abs[1].push_back(std::abs(a.est_cross));
+        est_abs[2].push_back(std::abs(a.est_vertical));
+      }
+      trk_abs[0].push_back(std::abs(a.track_along));
+      trk_abs[1].push_back(std::abs(a.track_cross));
+      trk_abs[2].push_back(std::abs(a.track_vertical));
+    }
+    if (r.caught && r.capture_relative_speed >= 0) vrel.push_back(r.capture_relative_speed);
     if (r.caught && r.time_to_catch_s >= 0) ttc.push_back(r.time_to_catch_s);
   }
   const int n = o.trials;
@@ -460,6 +535,7 @@ int main(int argc, char** argv) {
   if (o.json) {
     nlohmann::json j;
     j["trials"] = n;
+    j["strategy"] = o.strategy;
     j["caught"] = caught;
     j["trial_success_rate"] = static_cast<double>(caught) / n;
     j["trial_success_ci95"] = {tlo, thi};
@@ -468,6 +544,18 @@ int main(int argc, char** argv) {
     j["attempt_success_ci95"] = {alo, ahi};
     j["median_time_to_catch_s"] = ttc.empty() ? nlohmann::json(nullptr) : nlohmann::json(med);
     j["p90_time_to_catch_s"] = ttc.empty() ? nlohmann::json(nullptr) : nlohmann::json(p90);
+    auto q = [](const std::vector<double>& v, double p) {
+      return v.empty() ? nlohmann::json(nullptr) : nlohmann::json(quantile(v, p));
+    };
+    j["median_capture_relative_speed_mps"] = q(vrel, 0.5);
+    j["p90_capture_relative_speed_mps"] = q(vrel, 0.9);
+    j["missed_attempts"] = static_cast<int>(miss.size());
+    j["median_miss_distance_m"] = q(miss, 0.5);
+    j["p90_miss_distance_m"] = q(miss, 0.9);
+    j["miss_median_abs_along_cross_vertical_m"] = {q(miss_abs[0], 0.5), q(miss_abs[1], 0.5), q(miss_abs[2], 0.5)};
+    j["miss_median_abs_estimate_error_along_cross_vertical_m"] = {q(est_abs[0], 0.5), q(est_abs[1], 0.5), q(est_abs[2], 0.5)};
+    j["miss_median_abs_tracking_error_along_cross_vertical_m"] = {q(trk_abs[0], 0.5), q(trk_abs[1], 0.5), q(trk_abs[2], 0.5)};
+    j["end_at_catch"] = o.end_at_catch;
     j["collisions"] = collisions;
     j["tether_contacts"] = tether;
     j["geofence_violations"] = violations;
@@ -483,7 +571,8 @@ int main(int argc, char** argv) {
     j["per_trial"] = per;
     std::printf("%s\n", j.dump(2).c_str());
   } else {
-    std::printf("\nflytrap-mission campaign: %d trials (seeds %llu..%llu), target %.1f m/s, wind %s, %.0f s each\n", n,
+    std::printf("\nflytrap-mission campaign (%s): %d trials (seeds %llu..%llu), target %.1f m/s, wind %s, %.0f s each\n",
+                o.strategy.c_str(), n,
                 static_cast<unsigned long long>(sc.seed), static_cast<unsigned long long>(sc.seed + n - 1),
                 sc.target.speed_fast, sim::to_string(sc.wind.preset), sc.duration);
     std::printf("  %-6s %-7s %-8s %-10s %-9s %-6s %-8s %-6s %s\n", "seed", "caught", "attempts", "t_catch[s]", "clear[m]",
@@ -498,6 +587,13 @@ int main(int argc, char** argv) {
     std::printf("  per attempt  : %d / %d = %.1f %%  (95 %% Wilson %.1f - %.1f %%)\n", caught, attempts,
                 attempts ? 100.0 * caught / attempts : 0.0, 100 * alo, 100 * ahi);
     std::printf("  time to catch: median %.1f s, p90 %.1f s (from the first detection)\n", med, p90);
+    std::printf("  capture rel. speed: median %.2f m/s; missed attempts %zu, miss distance median %.2f m, p90 %.2f m\n",
+                quantile(vrel, 0.5), miss.size(), quantile(miss, 0.5), quantile(miss, 0.9));
+    std::printf("  misses, median |along|,|cross|,|vertical| [m]: closest %.2f %.2f %.2f; estimate error %.2f %.2f %.2f;"
+                " tracking error %.2f %.2f %.2f\n",
+                quantile(miss_abs[0], 0.5), quantile(miss_abs[1], 0.5), quantile(miss_abs[2], 0.5),
+                quantile(est_abs[0], 0.5), quantile(est_abs[1], 0.5), quantile(est_abs[2], 0.5),
+                quantile(trk_abs[0], 0.5), quantile(trk_abs[1], 0.5), quantile(trk_abs[2], 0.5));
     std::printf("  collisions %d, geofence violations %d, tether contacts %d, balloons popped %d, trials ended early %d\n",
                 collisions, violations, tether, popped, ended);
     std::printf("  real-time factor %.1fx over %d jobs (%.1f s wall)\n", rtf, o.jobs, wall_s);

@@ -213,7 +213,8 @@ class PathLearner {
     }
     // Warm start: keep the curve parameters of the observations still stored (shifted by the
     // ones dropped from the window) and start from the previous curve, unless it was unusable.
-    const bool warm = fit_.perimeter > 0.0 && std::isfinite(fit_.rms) && assigned_ > dropped_;
+    // (only from an accepted fit: warm-starting from a rejected one locks a bad early shape in)
+    const bool warm = fit_.accepted && fit_.perimeter > 0.0 && std::isfinite(fit_.rms) && assigned_ > dropped_;
     if (warm) {
       const int keep = std::min(assigned_ - dropped_, count_);
       std::copy(param_.begin() + dropped_, param_.begin() + dropped_ + keep, param_.begin());

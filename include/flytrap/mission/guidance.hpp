@@ -89,6 +89,10 @@ struct GuidanceSettings {
   double catch_pass_distance = 0.6;  ///< the attempt ends this far past the ball [m]
   double catch_level_offset = 0.0;   ///< cage centre this far above the ball centre when level [m]
   double catch_max_stale = 0.8;      ///< abort when the ball was not measured for this long [s]
+  /// the scheduled offset never leads the measured one (ball estimate - cage, along the motion) by
+  /// more than this: a vehicle that lags its reference (8 m/s) still closes and rises in order [m]
+  double catch_max_lead = 0.8;
+  double catch_overrun = 3.0;        ///< the attempt ends at the latest this far past the ball on the schedule [m]
   double catch_max_sigma = 0.5;      ///< catch only with a ball estimate this good [m]
   double catch_max_target_accel = 3.0;  ///< ... and not in a hard turn [m/s^2]
   double catch_start_max_error = 2.0;   ///< ... and when close to the follow pose [m]
@@ -143,14 +147,18 @@ struct CatchPlan {
   Eigen::Vector3d direction = Eigen::Vector3d::UnitX();  ///< horizontal, along the ball motion
   double start_back = 4.0;   ///< horizontal offset behind the ball at the start [m]
   double start_below = 1.2;  ///< vertical offset below at the start [m]
+  double measured_back = 1e9;  ///< measured cage offset behind the ball along `direction` [m] (chase)
   TrackEstimate last_ball;   ///< ball estimate used when the ball leaves the field of view
   double last_ball_time_s = 0.0;
 };
 
-enum class InterceptStrategy : std::uint8_t { Chase };
+/// Chase: the paper's (ChaseStrategy below). Intercept: issue 9's predictive intercept on the
+/// learned figure eight (mission/intercept_strategy.hpp).
+enum class InterceptStrategy : std::uint8_t { Chase, Intercept };
 constexpr std::string_view to_string(InterceptStrategy s) noexcept {
   switch (s) {
     case InterceptStrategy::Chase: return "chase";
+    case InterceptStrategy::Intercept: return "intercept";
   }
   return "unknown";
 }
@@ -166,6 +174,15 @@ class CatchStrategy {
                                       const CatchPlan& plan) const = 0;
   /// Whether an attempt may start now (the FSM guard `catch_feasible`).
   [[nodiscard]] virtual bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const = 0;
+  /// Called at the guidance rate in every state (a strategy that learns from the track does so here).
+  virtual void observe(const GuidanceInput& in) const { (void)in; }
+  /// For logs and plots: the planned CoM position and the predicted ball at time t (false: none).
+  virtual bool debug(double t, Eigen::Vector3d& planned, Eigen::Vector3d& predicted_ball) const {
+    (void)t;
+    (void)planned;
+    (void)predicted_ball;
+    return false;
+  }
 };
 
 /// The follow pose: gripper `standoff` behind the ball along its motion and `below_ball` under it.
@@ -213,6 +230,7 @@ class ChaseStrategy final : public CatchStrategy {
     const Eigen::Vector3d rel = ball.position - grip;
     plan.start_back = std::clamp(rel.dot(plan.direction), s.catch_level_distance + 0.5, 8.0);
     plan.start_below = std::clamp(rel.z(), 0.0, 3.0);
+    plan.measured_back = rel.dot(plan.direction);
     plan.last_ball = ball;
     plan.last_ball_time_s = in.time_s;
   }
@@ -244,6 +262,14 @@ class ChaseStrategy final : public CatchStrategy {
     const double t = in.time_s - plan.start_time_s;
     double off = 0, rate = 0;
     along(s, plan, t, off, rate);
+    // measured offset of the cage behind the ball: the schedule may not lead it by more than max_lead
+    const Eigen::Vector3d grip = in.position + s.gripper_height * Eigen::Vector3d::UnitZ();
+    const double measured = (bp - grip).dot(plan.direction);
+    if (off < measured - s.catch_max_lead) {
+      off = measured - s.catch_max_lead;
+      rate = -s.catch_closing_speed;
+    }
+    plan.measured_back = measured;
     const double L = s.catch_level_distance;
     const double span = std::max(plan.start_back - L, 1e-3);
     const double x = std::clamp((off - L) / span, 0.0, 1.0);
@@ -275,7 +301,9 @@ class ChaseStrategy final : public CatchStrategy {
     double off = 0, rate = 0;
     along(s, plan, t, off, rate);
     const bool stale = in.time_s - plan.last_ball_time_s > s.catch_max_stale;
-    return off < -s.catch_pass_distance || stale;
+    // past the ball: measured (the schedule alone would end an attempt the vehicle lags behind)
+    return (off < -s.catch_pass_distance && plan.measured_back < -s.catch_pass_distance) ||
+           off < -s.catch_pass_distance - s.catch_overrun || stale;
   }
 
   [[nodiscard]] bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const override {

@@ -36,6 +36,7 @@
 #include "flytrap/mission/events.hpp"
 #include "flytrap/mission/fsm.hpp"
 #include "flytrap/mission/guidance.hpp"
+#include "flytrap/mission/intercept_strategy.hpp"
 #include "flytrap/mission/reference.hpp"
 #include "flytrap/mission/search_pattern.hpp"
 #include "flytrap/sim/world.hpp"
@@ -67,6 +68,8 @@ struct MissionSettings {
   detail::TrackFilterSettings target_filter{.jerk_density = 4.0};
   detail::TrackFilterSettings ball_filter{.jerk_density = 8.0};
   InterceptStrategy strategy = InterceptStrategy::Chase;
+  InterceptStrategySettings intercept;  ///< used when strategy == Intercept (arena, tether, gripper set from the scenario)
+  bool end_at_catch = false;          ///< end the trial at SUCCESSFUL_CATCH (campaigns: no delivery / landing)
   bool use_true_state = false;        ///< bypass the estimator (debugging)
   double max_wall_s = 300.0;          ///< a trial using more wall time than this is ended
   double log_rate = 20.0;             ///< log samples per second (0: no log)
@@ -103,6 +106,9 @@ struct LogSample {
   double target_clearance = 0; ///< hull to target body [m] (truth)
   double speed = 0;
   double solve_time_us = 0;
+  bool debug_valid = false;                            ///< the strategy's plan / prediction below
+  Eigen::Vector3d planned = Eigen::Vector3d::Constant(NAN);         ///< planned CoM (intercept)
+  Eigen::Vector3d predicted_ball = Eigen::Vector3d::Constant(NAN);  ///< learned-path ball prediction
 };
 
 /// One catch attempt.
@@ -111,7 +117,14 @@ struct AttemptRecord {
   double end_s = 0;
   bool caught = false;
   double min_ball_distance = 1e9;  ///< closest ball-cage distance during the attempt [m]
-  double relative_speed = 0;       ///< ball vs interceptor at the closest approach [m/s]
+  double relative_speed = 0;       ///< ball vs interceptor at capture (caught) or at the closest approach [m/s]
+  /// Geometry at the closest approach (truth), ball centre minus cage centre, in the ball's
+  /// horizontal-motion frame: along its horizontal velocity, cross (left), vertical [m].
+  double along = 0, cross = 0, vertical = 0;
+  /// Ball estimate minus truth at the closest approach, same frame [m], and the estimate's age [s].
+  double est_along = 0, est_cross = 0, est_vertical = 0, est_age = 0;
+  /// Reference (what the controller was asked to fly) minus the vehicle, same frame [m].
+  double track_along = 0, track_cross = 0, track_vertical = 0;
 };
 
 struct TrialResult {
@@ -125,6 +138,7 @@ struct TrialResult {
   double realtime_factor = 0;
   double first_detection_s = -1;    ///< first LONG/SHORT_RANGE_UAV_DETECTED event
   double catch_time_s = -1;         ///< SUCCESSFUL_CATCH
+  double capture_relative_speed = -1;  ///< ball vs interceptor when it entered the cage [m/s]
   double time_to_catch_s = -1;      ///< catch - first detection
   int attempts = 0;
   int misses = 0;
@@ -194,7 +208,24 @@ class MissionRunner {
     if (Result r = search_.validate(); !r) return r;
     ms_.guidance.gripper_height = sc.gripper.cage_center_body.z();
     ms_.guidance.tether_length = sc.ball.tether_length + sc.ball.attach_offset;
-    guidance_ = std::make_unique<Guidance>(ms_.guidance, search_, chase_);
+    if (ms.strategy == InterceptStrategy::Intercept) {
+      InterceptStrategySettings is = ms.intercept;
+      is.planner.tether = sc.ball.tether_length + sc.ball.attach_offset;
+      is.planner.gripper_offset = sc.gripper.cage_center_body.z();
+      is.planner.gravity = sc.gravity;
+      is.planner.target_radius = sc.target.body_radius + sc.interceptor.hull_radius;
+      is.planner.target_half_height = 0.5 * (sc.target.body_height + sc.interceptor.hull_height);
+      const double m = sc.arena.geofence_margin + ms.geofence_margin;
+      is.planner.arena_lower = Eigen::Vector3d(m, m, ms.guidance.min_altitude + 0.5);
+      is.planner.arena_upper = Eigen::Vector3d(sc.arena.size.x() - m, sc.arena.size.y() - m, sc.arena.size.z() - m);
+      if (Result r = is.planner.validate(); !r) return r;
+      if (Result r = is.learner.validate(); !r) return r;
+      intercept_ = std::make_unique<InterceptCatchStrategy>(is);
+      guidance_ = std::make_unique<Guidance>(ms_.guidance, search_, *intercept_);
+    } else {
+      intercept_.reset();
+      guidance_ = std::make_unique<Guidance>(ms_.guidance, search_, chase_);
+    }
     fsm_ = StateMachine();
     ctx_ = FsmContext{};
     ctx_.task = ms.task;
@@ -295,7 +326,10 @@ class MissionRunner {
     if (!own_p_.allFinite() || !own_v_.allFinite()) return end("own-state estimate is not finite");
     process_frames(out);
     const sim::Events& ev = out.events;
-    if (ev.successful_catch) dispatch(Event::SUCCESSFUL_CATCH);
+    if (ev.successful_catch) {
+      dispatch(Event::SUCCESSFUL_CATCH);
+      if (ms_.end_at_catch) return end("caught");
+    }
     for (int idx : ev.balloons_popped) {
       (void)idx;
       if (!dispatch(Event::BALLOON_POPPED)) {  // popped outside the burst states: still counts
@@ -342,6 +376,8 @@ class MissionRunner {
   }
   [[nodiscard]] const MissionSettings& settings() const { return ms_; }
   [[nodiscard]] bool finished() const { return finished_; }
+  /// The intercept strategy (null unless settings.strategy == Intercept).
+  [[nodiscard]] const InterceptCatchStrategy* intercept() const { return intercept_.get(); }
 
  private:
   // ---- own state ---------------------------------------------------------------------------
@@ -533,6 +569,7 @@ class MissionRunner {
     if (a.end_s > 0) return;
     a.end_s = world_.time();
     a.caught = caught;
+    if (caught && world_.stats().capture_relative_speed >= 0) a.relative_speed = world_.stats().capture_relative_speed;
   }
 
   void housekeeping_events(double t) {
@@ -566,9 +603,26 @@ class MissionRunner {
     if (s == State::CATCH_BALL) {
       auto& a = result_.attempt_log.back();
       const double d = ball_distance();
-      if (d < a.min_ball_distance) {
+      if (d < a.min_ball_distance && !world_.ball_caught()) {
         a.min_ball_distance = d;
         a.relative_speed = (world_.ball().velocity - world_.interceptor().velocity).norm();
+        const Eigen::Vector3d e = horizontal_direction(world_.ball().velocity, Eigen::Vector3d::UnitX());
+        const Eigen::Vector3d z = Eigen::Vector3d::UnitZ(), c = z.cross(e);
+        const Eigen::Vector3d rel = world_.ball().position - world_.gripper_center();
+        a.along = rel.dot(e);
+        a.cross = rel.dot(c);
+        a.vertical = rel.z();
+        const TrackEstimate be = ball_.estimate(t);
+        const Eigen::Vector3d ee = be.valid ? Eigen::Vector3d(be.position - world_.ball().position)
+                                            : Eigen::Vector3d::Constant(NAN);
+        a.est_along = ee.dot(e);
+        a.est_cross = ee.dot(c);
+        a.est_vertical = ee.z();
+        a.est_age = be.age_s;
+        const Eigen::Vector3d te = last_ref_ - world_.interceptor().position;
+        a.track_along = te.dot(e);
+        a.track_cross = te.dot(c);
+        a.track_vertical = te.z();
       }
       const GuidanceInput in = guidance_input(t);
       if (guidance_->strategy().finished(in, guidance_->settings(), plan_)) dispatch(Event::CATCH_MISSED);
@@ -598,6 +652,7 @@ class MissionRunner {
 
   void replan(double t) {
     const GuidanceInput in = guidance_input(t);
+    guidance_->strategy().observe(in);
     const State s = fsm_.state();
     const Eigen::Vector3d pad(sc_.arena.takeoff_pad_center.x(), sc_.arena.takeoff_pad_center.y(), 0.0);
     const Eigen::Vector3d zone(sc_.arena.delivery_zone_center.x(), sc_.arena.delivery_zone_center.y(), 0.0);
@@ -740,6 +795,7 @@ class MissionRunner {
                                                    sc_.target.body_height);
       s.speed = x.velocity.norm();
       s.solve_time_us = last_solve_us_;
+      s.debug_valid = guidance_->strategy().debug(t, s.planned, s.predicted_ball);
       log_.push_back(s);
     }
   }
@@ -755,6 +811,7 @@ class MissionRunner {
     result_.realtime_factor = result_.wall_time_s > 0 ? result_.sim_time_s / result_.wall_time_s : 0.0;
     result_.caught = world_.ball_caught();
     result_.catch_time_s = st.catch_time;
+    result_.capture_relative_speed = st.capture_relative_speed;
     if (result_.caught && result_.first_detection_s >= 0 && st.catch_time >= 0)
       result_.time_to_catch_s = st.catch_time - result_.first_detection_s;
     result_.attempts = ctx_.attempts;
@@ -790,6 +847,7 @@ class MissionRunner {
   Arena arena_;
   SearchPattern search_;
   ChaseStrategy chase_;
+  std::unique_ptr<InterceptCatchStrategy> intercept_;
   std::unique_ptr<Guidance> guidance_;
   StateMachine fsm_;
   FsmContext ctx_;

@@ -76,6 +76,9 @@ struct InterceptSettings {
   int approach_points = 4;       ///< interior points taken from the CHOMP path
   double encounter_window = 1.0; ///< ... spread over +- this around the closest approach (s)
   double gravity = 9.8066;
+  /// CHOMP's wall-time budget per solve (<= 0: none). Off by default so that a plan depends on
+  /// the inputs only (seeded trials stay deterministic on a loaded machine).
+  double chomp_time_budget_s = 0.0;
 
   [[nodiscard]] Result validate() const {
     return first_error({check_positive(t_min, "t_min"), check_positive(t_max - t_min, "t_max - t_min"),
@@ -119,7 +122,8 @@ class InterceptPlanner {
  public:
   static constexpr int kMaxSegments = 12;
 
-  explicit InterceptPlanner(const InterceptSettings& settings = {}) : settings_(settings) {
+  explicit InterceptPlanner(const InterceptSettings& settings = {})
+      : settings_(settings), chomp_(chomp_settings(settings)) {
     traj::MinDerivativeSettings ms;
     ms.derivative = 4;
     ms.degree = 7;  // vertex carries p, v, a, jerk
@@ -193,6 +197,12 @@ class InterceptPlanner {
   static void reserve(InterceptPlan& p) { p.trajectory.reserve(kMaxSegments); }
 
  private:
+  static chomp::PaperPlannerSettings chomp_settings(const InterceptSettings& s) {
+    chomp::PaperPlannerSettings c;
+    c.chomp.time_budget_s = s.chomp_time_budget_s;
+    return c;
+  }
+
   static Result fail(InterceptPlan& out, const Result& r) {
     out.status = r.status;
     out.message = r.message;
@@ -387,6 +397,9 @@ struct InterceptGuidanceSettings {
   double commit_time = 1.0;    ///< inside this, no new intercept time is chosen
   double abort_miss = 0.6;     ///< abort when the committed plan's goal moved more than this inside commit_time (m)
   double retry_delay = 1.0;    ///< wait after an abort before planning again (s)
+  /// When a committed plan cannot be re-planned from the current state (limits, arena), keep
+  /// flying it instead of aborting (the controller tracks the old plan; the mission uses this).
+  bool keep_plan_on_replan_failure = false;
 };
 
 class InterceptGuidance {
@@ -425,6 +438,7 @@ class InterceptGuidance {
       }
       ++replans_failed_;
       last_replan_failure_ = scratch_.message;
+      if (guidance_.keep_plan_on_replan_failure) return true;
     }
     if (planner_.plan(learner, now, p, v, a, scratch_)) {
       std::swap(plan_, scratch_);

@@ -211,6 +211,7 @@ struct WorldStats {
   int hard_landings = 0;
   int pole_collisions = 0;
   double catch_time = -1.0;          ///< time of the laser report (-1: not caught)
+  double capture_relative_speed = -1.0;  ///< ball vs interceptor speed when it entered the cage [m/s]
   double min_target_clearance = 1e9; ///< min gap between hull and target body [m] (<0: overlap)
   double min_ball_distance = 1e9;    ///< min distance ball centre - cage centre [m]
   double peak_speed = 0.0;           ///< of the interceptor [m/s]

@@ -321,6 +321,7 @@ class World {
           ball_.captured = true;
           ball_.attached = false;
           capture_time_ = t_;
+          stats_.capture_relative_speed = vrel;
           vehicle_.set_extra_mass(sc_.ball.mass);
           ev.ball_captured = true;
         } else {

@@ -1,0 +1,187 @@
+#pragma once
+// InterceptCatchStrategy: issue 9's predictive intercept as a mission `CatchStrategy`, selected by
+// `MissionSettings::strategy = InterceptStrategy::Intercept` (`flytrap-mission --strategy intercept`).
+//
+//  - observe(): every guidance tick, in every state, the filtered target track (valid, sigma under
+//    `max_track_sigma`, fresh) is fed to an est::PathLearner at `sample_period`; the figure eight
+//    is refitted every `fit_period`.
+//  - feasible(): the fit is accepted, the ball is tracked (as for the chase), and the intercept
+//    planner finds a reachable intercept (checked at most every `feasibility_period`, cached).
+//  - begin()/goal(): mission::InterceptGuidance plans the intercept (earliest straight-enough
+//    crossing, min-snap approach arriving under the ball with its velocity plus a slow rise, CHOMP
+//    around the target when needed) and re-plans at its own rate; the goal is the plan's
+//    reference (position, velocity, acceleration) at the current time, plus a terminal
+//    correction: the low-passed difference between the measured ball (the camera's ball filter)
+//    and the learned prediction of it, so the last metres follow the measured ball rather than
+//    the model (the fit's phase error is ~0.2-0.3 m, more than the 0.17 m cage radius).
+//  - finished(): the intercept time has passed by `pass_time`, or no plan for `max_no_plan`.
+//
+// The strategy is owned by the runner and holds state (the learner, the guidance): the
+// CatchStrategy interface is const, so that state is `mutable` here (one strategy object per
+// runner, never shared between threads).
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+
+#include "flytrap/core/time.hpp"
+#include "flytrap/estimation/path_learning.hpp"
+#include "flytrap/mission/guidance.hpp"
+#include "flytrap/mission/predictive_intercept.hpp"
+
+namespace flytrap::mission {
+
+struct InterceptStrategySettings {
+  /// 150 samples at 10 Hz: ~15 s of track, most of one figure eight at 8 m/s, before a first fit
+  est::PathLearnerSettings learner{.min_points = 150};
+  /// intercepts 2-6 s ahead: the vehicle waits in FOLLOW_SHORT_RANGE until a straight crossing
+  /// is that close (long plans from a state moving the other way wander and fail)
+  InterceptSettings planner{.t_min = 2.0, .t_max = 6.0};
+  InterceptGuidanceSettings guidance{.keep_plan_on_replan_failure = true};
+  double sample_period = 0.1;       ///< target track samples fed to the learner [s]
+  double fit_period = 0.5;          ///< refit period [s]
+  double max_track_sigma = 1.0;     ///< only well-tracked target estimates are learned from [m]
+  double feasibility_period = 0.5;  ///< the FSM guard's planner check is cached this long [s]
+  double pass_time = 0.4;           ///< the attempt ends this long after the intercept time [s]
+  double max_no_plan = 1.5;         ///< ... or after this long without a plan [s]
+  double correction_tau = 0.3;      ///< low-pass time constant of the measured-minus-predicted ball [s]
+  double correction_max = 1.5;      ///< larger corrections are clamped [m]
+  double correction_fresh = 0.25;   ///< a ball estimate older than this does not update it [s]
+  double stiffness = 3.0;           ///< reference filter natural frequency while intercepting [rad/s]
+};
+
+class InterceptCatchStrategy final : public CatchStrategy {
+ public:
+  explicit InterceptCatchStrategy(const InterceptStrategySettings& s = {})
+      : s_(s), learner_(s.learner), ig_(s.planner, s.guidance) {
+    InterceptPlanner::reserve(probe_);
+  }
+  void reset() const {
+    learner_.reset();
+    ig_.reset();
+    next_sample_ = next_fit_ = next_feasible_check_ = -INFINITY;
+    feasible_cache_ = false;
+    correction_.setZero();
+    last_plan_s_ = -INFINITY;
+  }
+
+  void observe(const GuidanceInput& in) const override {
+    const double t = in.time_s;
+    const TrackEstimate& tg = in.target;
+    if (tg.valid && tg.position_sigma < s_.max_track_sigma && tg.age_s < 0.5 && t >= next_sample_) {
+      (void)learner_.add(Stamp(t), tg.position);
+      next_sample_ = t + s_.sample_period;
+    }
+    if (t >= next_fit_ && learner_.size() >= s_.learner.min_points) {
+      learner_.fit();
+      next_fit_ = t + s_.fit_period;
+    }
+    // the measured ball against the learned prediction (the terminal correction)
+    if (learner_.last_fit().accepted && in.ball.valid && in.ball.age_s < s_.correction_fresh) {
+      Eigen::Vector3d d = in.ball.position - learner_.predict_ball(t, s_.planner.tether, s_.planner.gravity);
+      if (d.norm() > s_.correction_max) d *= s_.correction_max / d.norm();
+      const double k = std::clamp(0.05 / s_.correction_tau, 0.0, 1.0);  // observe() runs at 20 Hz
+      correction_ += k * (d - correction_);
+    }
+  }
+
+  void begin(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
+    ig_.reset();
+    plan = CatchPlan{};
+    plan.active = true;
+    plan.start_time_s = in.time_s;
+    plan.last_ball = ball_or_target(in, s);
+    plan.last_ball_time_s = in.time_s;
+    update(in);
+  }
+
+  Goal goal(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
+    const bool fresh = in.ball.valid && in.ball.age_s < s_.correction_fresh;
+    if (fresh) {
+      plan.last_ball = in.ball;
+      plan.last_ball_time_s = in.time_s;
+    }
+    Goal g;
+    g.control = ControlProfile::Aggressive;
+    g.max_accel = s.ref_accel_catch;
+    g.stiffness = s_.stiffness;
+    if (!update(in)) {  // no plan: hold the follow pose
+      g = follow_short_goal(in, s);
+      return g;
+    }
+    const InterceptPlan& p = ig_.plan();
+    Eigen::Vector3d pos, vel, acc;
+    p.reference(in.time_s, pos, vel, acc);
+    const double to_go = p.t_intercept - in.time_s;
+    if (to_go < 0) {  // past the intercept: keep the ball's velocity, drop below the tether
+      pos += p.ball_velocity * (-to_go) - std::min(1.0, -to_go * 2.0) * Eigen::Vector3d::UnitZ();
+      vel = p.ball_velocity;
+      acc.setZero();
+    }
+    g.position = pos + correction_;
+    g.position.z() = std::max(g.position.z(), s.min_altitude + 1.0);
+    g.velocity = vel;
+    g.acceleration = acc;
+    const Eigen::Vector3d dir = horizontal_direction(p.ball_velocity, in.target.position - in.position);
+    g.yaw = std::atan2(dir.y(), dir.x());
+    g.max_speed = std::max(p.peak_speed, p.ball_velocity.norm()) + 3.0;
+    g.holds_plan = !fresh;
+    return g;
+  }
+
+  [[nodiscard]] bool finished(const GuidanceInput& in, const GuidanceSettings& s,
+                              const CatchPlan& plan) const override {
+    (void)s;
+    (void)plan;
+    if (ig_.phase() == InterceptGuidance::Phase::Tracking)
+      return in.time_s > ig_.plan().t_intercept + s_.pass_time;
+    return in.time_s - last_plan_s_ > s_.max_no_plan && in.time_s - plan.start_time_s > s_.max_no_plan;
+  }
+
+  [[nodiscard]] bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const override {
+    if (!learner_.last_fit().accepted) return false;
+    if (!in.ball.valid || !in.target.valid) return false;
+    if (in.ball.position_sigma > s.catch_max_sigma || in.ball.age_s > 0.2) return false;
+    if (in.time_s >= next_feasible_check_) {
+      next_feasible_check_ = in.time_s + s_.feasibility_period;
+      feasible_cache_ = static_cast<bool>(
+          ig_.planner().plan(learner_, in.time_s, in.position, in.velocity, Eigen::Vector3d::Zero(), probe_));
+    }
+    return feasible_cache_;
+  }
+
+  bool debug(double t, Eigen::Vector3d& planned, Eigen::Vector3d& predicted_ball) const override {
+    if (!learner_.last_fit().accepted) return false;
+    predicted_ball = learner_.predict_ball(t, s_.planner.tether, s_.planner.gravity);
+    if (ig_.phase() == InterceptGuidance::Phase::Tracking) {
+      Eigen::Vector3d v, a;
+      ig_.plan().reference(t, planned, v, a);
+    } else {
+      planned.setConstant(NAN);
+    }
+    return true;
+  }
+
+  [[nodiscard]] const est::PathLearner& learner() const { return learner_; }
+  [[nodiscard]] const InterceptGuidance& intercept_guidance() const { return ig_; }
+  [[nodiscard]] const Eigen::Vector3d& correction() const { return correction_; }
+  [[nodiscard]] const InterceptStrategySettings& settings() const { return s_; }
+
+ private:
+  bool update(const GuidanceInput& in) const {
+    const bool ok = ig_.update(learner_, in.time_s, in.position, in.velocity, Eigen::Vector3d::Zero());
+    if (ok) last_plan_s_ = in.time_s;
+    return ok && ig_.phase() == InterceptGuidance::Phase::Tracking;
+  }
+
+  InterceptStrategySettings s_;
+  mutable est::PathLearner learner_;
+  mutable InterceptGuidance ig_;
+  mutable InterceptPlan probe_;
+  mutable double next_sample_ = -INFINITY, next_fit_ = -INFINITY, next_feasible_check_ = -INFINITY;
+  mutable bool feasible_cache_ = false;
+  mutable Eigen::Vector3d correction_ = Eigen::Vector3d::Zero();
+  mutable double last_plan_s_ = -INFINITY;
+};
+
+}  // namespace flytrap::mission
