@@ -285,7 +285,7 @@ plot f u 1:21 w l lw 1 lc rgb "#d55e00" t "solve time"
 # flown path; CATCH_BALL samples only (state_id 5) for the planned / flown / predicted curves
 c = dir."/curve.csv"
 set output dir."/intercept_top.png"
-set title "Interception, top view: fitted curve, predicted vs actual ball, planned vs flown (CATCH\_BALL)"
+set title "Interception, top view: fitted curve, predicted vs actual ball, planned vs flown (catch attempts)"
 set xlabel "x [m]"; set ylabel "y [m]"
 set size ratio -1
 plot c u 1:2 w l lw 1 dt 2 lc rgb "#555555" t "fitted figure eight (target)", \

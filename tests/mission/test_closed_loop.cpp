@@ -121,3 +121,45 @@ TEST(MissionClosedLoop, ATrialWithoutProgressIsEndedAndReported) {
   EXPECT_NE(r.end_reason.find("wall-clock"), std::string::npos) << r.end_reason;
   EXPECT_LT(r.sim_time_s, 600.0);
 }
+
+// ---- issue 9: the predictive intercept strategy ----------------------------------------------
+namespace {
+MissionSettings intercept_settings() {
+  MissionSettings ms;
+  ms.strategy = mission::InterceptStrategy::Intercept;
+  ms.end_at_catch = true;
+  return ms;
+}
+constexpr std::uint64_t kSeedIntercept8 = 4;  // caught by the intercept in the 10-seed campaign (fixed)
+}  // namespace
+
+// Measured: ~30-50 % of 8 m/s light-wind trials end in a catch within the 110 s ball time (see
+// docs/results.md), so this asserts one seeded catch, low relative speed, no collision.
+TEST(MissionClosedLoop, InterceptCatchesAt8mpsLightWind) {
+  const TrialResult r = run(scenario(kSeedIntercept8, 8.0, 150.0, sim::WindPreset::Light), intercept_settings());
+  expect_clean_catch(r);
+  EXPECT_EQ(r.end_reason, "caught");
+  ASSERT_FALSE(r.attempt_log.empty());
+  EXPECT_TRUE(r.attempt_log.back().caught);
+  EXPECT_GE(r.capture_relative_speed, 0.0);
+  EXPECT_LT(r.capture_relative_speed, 2.0);  // arrives with the ball's velocity (+0.4 m/s rise)
+}
+
+TEST(MissionClosedLoop, InterceptSameSeedSameResult) {
+  const sim::Scenario sc = scenario(kSeedIntercept8, 8.0, 100.0, sim::WindPreset::Light);
+  auto a = std::make_unique<MissionRunner>();
+  auto b = std::make_unique<MissionRunner>();
+  ASSERT_TRUE(a->setup(sc, intercept_settings()).ok());
+  ASSERT_TRUE(b->setup(sc, intercept_settings()).ok());
+  a->run();
+  b->run();
+  ASSERT_NE(a->intercept(), nullptr);
+  EXPECT_TRUE(a->intercept()->learner().last_fit().accepted);  // the figure eight was learned
+  EXPECT_EQ(a->result().attempts, b->result().attempts);
+  EXPECT_EQ(a->result().transitions, b->result().transitions);
+  ASSERT_EQ(a->log().size(), b->log().size());
+  for (std::size_t i = 0; i < a->log().size(); ++i) {
+    ASSERT_EQ(a->log()[i].interceptor, b->log()[i].interceptor) << "diverged at t = " << a->log()[i].t;
+    ASSERT_EQ(a->log()[i].state, b->log()[i].state);
+  }
+}

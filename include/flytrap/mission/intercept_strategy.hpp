@@ -48,6 +48,10 @@ struct InterceptStrategySettings {
   double correction_max = 1.5;      ///< larger corrections are clamped [m]
   double correction_fresh = 0.25;   ///< a ball estimate older than this does not update it [s]
   double stiffness = 3.0;           ///< reference filter natural frequency while intercepting [rad/s]
+  /// the plan is flown this far ahead in time: misses at 8 m/s had the ball 0.2-0.9 m AHEAD of
+  /// the cage along its motion at the closest pass (21 attempts, seeds 1-10), from the
+  /// vehicle's tracking lag (~0.17 m) and the prediction's phase lag; calibrated, not derived [s]
+  double lead_time = 0.06;
 };
 
 class InterceptCatchStrategy final : public CatchStrategy {
@@ -118,7 +122,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
       vel = p.ball_velocity;
       acc.setZero();
     }
-    g.position = pos + correction_;
+    g.position = pos + vel * s_.lead_time + correction_;
     g.position.z() = std::max(g.position.z(), s.min_altitude + 1.0);
     g.velocity = vel;
     g.acceleration = acc;
