@@ -14,7 +14,7 @@ using flytrap::mission::TrialResult;
 namespace {
 // seeds whose layouts put a catch inside the short trials (chosen once, fixed: regression runs)
 constexpr std::uint64_t kSeed5 = 2;
-constexpr std::uint64_t kSeed8 = 1;
+constexpr std::uint64_t kSeed8 = 5;  // re-chosen after the chase change (seed 1 no longer catches inside 80 s)
 constexpr std::uint64_t kSeedBalloons = 1;
 
 sim::Scenario scenario(std::uint64_t seed, double speed, double duration,

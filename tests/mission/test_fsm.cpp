@@ -300,10 +300,15 @@ TEST(GuidanceTest, ChaseClosesLevelFromBehindAtTheClosingSpeed) {
   EXPECT_LT((g0.position - in.position).norm(), 1e-9);
   EXPECT_LT((g0.velocity - in.ball.velocity).norm(), 1e-9);
   // after the ramp the relative velocity along the motion is the closing speed
+  // the vehicle follows the schedule exactly in x (the schedule may not lead the measured offset
+  // by more than catch_max_lead: see ChaseDoesNotRunAheadOfALaggingVehicle)
   auto at = [&](double t) {
     GuidanceInput x = in;
     x.time_s = t;
     x.ball.position += in.ball.velocity * t;
+    double off = 0, rate = 0;
+    ChaseStrategy::along(gs, plan, t, off, rate);
+    x.position.x() = x.ball.position.x() - off;
     return x;
   };
   const double tr = gs.catch_closing_ramp, vc = gs.catch_closing_speed;
@@ -320,7 +325,9 @@ TEST(GuidanceTest, ChaseClosesLevelFromBehindAtTheClosingSpeed) {
   const GuidanceInput xa = at(t_at);
   EXPECT_NEAR(chase.goal(xa, gs, plan).position.x(), xa.ball.position.x(), 1e-9);
   EXPECT_FALSE(chase.finished(at(t_at), gs, plan));
-  EXPECT_TRUE(chase.finished(at(t_at + gs.catch_pass_distance / vc + 0.01), gs, plan));
+  const GuidanceInput xp = at(t_at + gs.catch_pass_distance / vc + 0.01);
+  (void)chase.goal(xp, gs, plan);  // the guidance tick measures the offset
+  EXPECT_TRUE(chase.finished(xp, gs, plan));
   // the ball out of view: the plan keeps flying the prediction, then gives up when stale
   GuidanceInput blind = at(1.0);
   blind.ball.valid = false;
@@ -358,4 +365,42 @@ TEST(ReferenceTest, TracksAConstantVelocityGoalWithoutLag) {
   EXPECT_LE(max_acc, 6.0 + 1e-9);
   // the horizon table extrapolates the moving goal
   EXPECT_NEAR(r.sample(t + 1.0).p.x(), 5 * (t + 1) - 10, 1e-2);
+}
+
+// A vehicle that lags its reference (8 m/s) still closes in order: the schedule leads the
+// measured cage offset by at most catch_max_lead, and the attempt is not declared missed while
+// the cage is still behind the ball (only after catch_overrun more metres of schedule).
+TEST(GuidanceTest, ChaseDoesNotRunAheadOfALaggingVehicle) {
+  GuidanceSettings gs;
+  ChaseStrategy chase;
+  GuidanceInput in;
+  in.ball.valid = true;
+  in.ball.age_s = 0.0;
+  in.ball.position_sigma = 0.1;
+  in.ball.position = {10, 0, 10};
+  in.ball.velocity = {8, 0, 0};
+  in.target = in.ball;
+  in.target.position.z() += gs.tether_length;
+  in.position = in.ball.position - Eigen::Vector3d(4, 0, 1.2 + gs.gripper_height);
+  in.velocity = in.ball.velocity;
+  CatchPlan plan;
+  chase.begin(in, gs, plan);
+  // the vehicle keeps 4 m behind the ball (it never closes)
+  auto at = [&](double t) {
+    GuidanceInput x = in;
+    x.time_s = t;
+    x.ball.position += in.ball.velocity * t;
+    x.position += in.ball.velocity * t;
+    return x;
+  };
+  const double t_sched_past = gs.catch_closing_ramp + (4.0 + gs.catch_pass_distance) / gs.catch_closing_speed + 0.2;
+  const GuidanceInput x = at(t_sched_past);
+  const Goal g = chase.goal(x, gs, plan);
+  const double grip_x = x.position.x();
+  EXPECT_NEAR(g.position.x() - grip_x, gs.catch_max_lead, 1e-9);  // leads the vehicle by max_lead
+  EXPECT_FALSE(chase.finished(x, gs, plan));  // the schedule is past the ball, the cage is not
+  const double t_overrun = t_sched_past + (gs.catch_overrun + 0.1) / gs.catch_closing_speed;
+  const GuidanceInput y = at(t_overrun);
+  (void)chase.goal(y, gs, plan);
+  EXPECT_TRUE(chase.finished(y, gs, plan));  // but not forever
 }
