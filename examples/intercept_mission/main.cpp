@@ -234,12 +234,12 @@ nlohmann::json trial_json(const TrialResult& r) {
 }
 
 // ---- logs and plots --------------------------------------------------------------------------
-const char* kPlotScript = R"GP(# flytrap-mission plots (gnuplot); also in scripts/plot_mission.gp
+const char* kPlotScript = R"GP(# flytrap-mission plots (gnuplot), written by the app to --out DIR
 # usage: gnuplot -e "dir='DIR'" plot_mission.gp    (reads DIR/trajectory.csv)
 if (!exists("dir")) dir = "."
 f = dir."/trajectory.csv"
 set datafile separator ","
-set terminal pngcairo size 1200,700 enhanced font "Sans,11"
+set terminal pngcairo size 1200,700 noenhanced font "Sans,11"
 set key outside right top
 set grid
 set output dir."/top_view.png"
