@@ -116,9 +116,12 @@ DenseSoft dense_soft_solve(const RtiSolver& s, const TrackingOcp& ocp, const Sta
   return {sol.head(nz), sol.segment(nz + r_kink, nk), nk, nout};
 }
 
+// (not NodeReference{p, {}, {}, 0.0}: `{}` default-constructs an Eigen vector, uninitialised)
 void set_step_reference(TrackingOcp& ocp, const Eigen::Vector3d& p) {
-  for (int k = 0; k < ocp.horizon(); ++k) ocp.set_reference(k, NodeReference{p, {}, {}, 0.0});
-  ocp.set_terminal_reference(NodeReference{p, {}, {}, 0.0});
+  NodeReference r;  // v = a = 0, yaw = 0
+  r.p = p;
+  for (int k = 0; k < ocp.horizon(); ++k) ocp.set_reference(k, r);
+  ocp.set_terminal_reference(r);
 }
 
 TEST(RtiSoftBounds, QpEqualsDenseKktWithKinksAndOutsideRegimes) {
