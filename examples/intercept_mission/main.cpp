@@ -228,7 +228,14 @@ nlohmann::json trial_json(const TrialResult& r) {
                    {"closest_along_cross_vertical_m", {a.along, a.cross, a.vertical}},
                    {"estimate_error_along_cross_vertical_m", {a.est_along, a.est_cross, a.est_vertical}},
                    {"estimate_age_s", a.est_age},
-                   {"tracking_error_along_cross_vertical_m", {a.track_along, a.track_cross, a.track_vertical}}});
+                   {"tracking_error_along_cross_vertical_m", {a.track_along, a.track_cross, a.track_vertical}},
+                   {"start_tracking_error_m", a.start_track_error},
+                   {"start_relative_speed_mps", a.start_rel_speed},
+                   {"start_target_accel_mps2", a.start_target_accel},
+                   {"max_target_accel_mps2", a.max_target_accel},
+                   {"plan_error_along_cross_vertical_m", {a.plan_along, a.plan_cross, a.plan_vertical}},
+                   {"reference_lag_along_cross_vertical_m", {a.lag_along, a.lag_cross, a.lag_vertical}},
+                   {"ended_stale", a.ended_stale}});
   j["attempt_log"] = att;
   return j;
 }
@@ -318,7 +325,7 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
     return false;
   }
   f << "t,state,state_id,x,y,z,vx,vy,vz,speed,tx,ty,tz,bx,by,bz,ex,ey,ball_distance,clearance,solve_us,"
-       "ball_est_valid,tvx,tvy,tvz,refx,refy,refz,planx,plany,planz,pbx,pby,pbz,debug_valid\n";
+       "ball_est_valid,tvx,tvy,tvz,refx,refy,refz,planx,plany,planz,pbx,pby,pbz,debug_valid,bex,bey,bez\n";
   const auto& L = m.log();
   for (std::size_t i = 0; i < L.size(); ++i) {
     const auto& s = L[i];
@@ -327,14 +334,15 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
     char line[768];
     std::snprintf(line, sizeof line,
                   "%.3f,%s,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.4f,%.3f,"
-                  "%.1f,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d\n",
+                  "%.1f,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d,%.3f,%.3f,%.3f\n",
                   s.t, std::string(mission::to_string(s.state)).c_str(), static_cast<int>(s.state), s.interceptor.x(),
                   s.interceptor.y(), s.interceptor.z(), s.interceptor_velocity.x(), s.interceptor_velocity.y(),
                   s.interceptor_velocity.z(), s.speed, s.target.x(), s.target.y(), s.target.z(), s.ball.x(), s.ball.y(),
                   s.ball.z(), s.estimate.x(), s.estimate.y(), s.ball_distance, s.target_clearance, s.solve_time_us,
                   s.ball_estimate_valid ? 1 : 0, tv.x(), tv.y(), tv.z(), s.reference.x(), s.reference.y(),
                   s.reference.z(), s.planned.x(), s.planned.y(), s.planned.z(), s.predicted_ball.x(),
-                  s.predicted_ball.y(), s.predicted_ball.z(), s.debug_valid ? 1 : 0);
+                  s.predicted_ball.y(), s.predicted_ball.z(), s.debug_valid ? 1 : 0, s.ball_estimate.x(),
+                  s.ball_estimate.y(), s.ball_estimate.z());
     f << line;
   }
   f.close();

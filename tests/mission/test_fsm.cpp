@@ -8,6 +8,7 @@
 #include "flytrap/mission/guidance.hpp"
 #include "flytrap/mission/reference.hpp"
 #include "flytrap/mission/search_pattern.hpp"
+#include "flytrap/sim/scenario.hpp"
 
 using namespace flytrap::mission;
 
@@ -278,71 +279,6 @@ TEST(GuidanceTest, FollowShortRangeKeepsStandoffBehindAndBelow) {
   EXPECT_NEAR(g.follow_short_range(in).max_speed, 6.0 + gs.closing_speed_near, 1e-9);
 }
 
-TEST(GuidanceTest, ChaseClosesLevelFromBehindAtTheClosingSpeed) {
-  GuidanceSettings gs;
-  ChaseStrategy chase;
-  GuidanceInput in;
-  in.ball.valid = true;
-  in.ball.age_s = 0.0;
-  in.ball.position_sigma = 0.1;
-  in.ball.position = {10, 0, 10};
-  in.ball.velocity = {8, 0, 0};
-  in.target = in.ball;
-  in.target.position.z() += gs.tether_length;
-  in.position = in.ball.position - Eigen::Vector3d(4, 0, 1.2 + gs.gripper_height);
-  in.velocity = in.ball.velocity;
-  CatchPlan plan;
-  chase.begin(in, gs, plan);
-  EXPECT_NEAR(plan.start_back, 4.0, 1e-9);
-  EXPECT_NEAR(plan.start_below, 1.2, 1e-9);
-  // t = 0: the goal is the current pose, at the ball's velocity
-  const Goal g0 = chase.goal(in, gs, plan);
-  EXPECT_LT((g0.position - in.position).norm(), 1e-9);
-  EXPECT_LT((g0.velocity - in.ball.velocity).norm(), 1e-9);
-  // after the ramp the relative velocity along the motion is the closing speed
-  // the vehicle follows the schedule exactly in x (the schedule may not lead the measured offset
-  // by more than catch_max_lead: see ChaseDoesNotRunAheadOfALaggingVehicle)
-  auto at = [&](double t) {
-    GuidanceInput x = in;
-    x.time_s = t;
-    x.ball.position += in.ball.velocity * t;
-    double off = 0, rate = 0;
-    ChaseStrategy::along(gs, plan, t, off, rate);
-    x.position.x() = x.ball.position.x() - off;
-    return x;
-  };
-  const double tr = gs.catch_closing_ramp, vc = gs.catch_closing_speed;
-  const Goal g1 = chase.goal(at(tr + 0.1), gs, plan);
-  EXPECT_NEAR(g1.velocity.x() - 8.0, vc, 1e-9);
-  // level with the ball (cage centre at the ball's height) once within L behind it
-  const double t_level = tr + (4.0 - gs.catch_level_distance - 0.5 * vc * tr) / vc;
-  const GuidanceInput xl = at(t_level + 0.05);
-  const Goal gl = chase.goal(xl, gs, plan);
-  EXPECT_NEAR(gl.position.z() + gs.gripper_height, xl.ball.position.z() + gs.catch_level_offset, 1e-9);
-  EXPECT_LT(xl.ball.position.x() - gl.position.x(), gs.catch_level_distance);
-  // passes through the ball, then the attempt is over (a miss) 0.6 m past it
-  const double t_at = tr + (4.0 - 0.5 * vc * tr) / vc;
-  const GuidanceInput xa = at(t_at);
-  EXPECT_NEAR(chase.goal(xa, gs, plan).position.x(), xa.ball.position.x(), 1e-9);
-  EXPECT_FALSE(chase.finished(at(t_at), gs, plan));
-  const GuidanceInput xp = at(t_at + gs.catch_pass_distance / vc + 0.01);
-  (void)chase.goal(xp, gs, plan);  // the guidance tick measures the offset
-  EXPECT_TRUE(chase.finished(xp, gs, plan));
-  // the ball out of view: the plan keeps flying the prediction, then gives up when stale
-  GuidanceInput blind = at(1.0);
-  blind.ball.valid = false;
-  const Goal gb = chase.goal(blind, gs, plan);
-  EXPECT_TRUE(gb.holds_plan);
-  blind.time_s = plan.last_ball_time_s + gs.catch_max_stale + 0.01;
-  EXPECT_TRUE(chase.finished(blind, gs, plan));
-  // feasibility: a hard turn forbids an attempt
-  GuidanceInput f = in;
-  f.position = follow_short_goal(in, gs).position;
-  EXPECT_TRUE(chase.feasible(f, gs));
-  f.target.acceleration = {0, 5, 0};
-  EXPECT_FALSE(chase.feasible(f, gs));
-}
-
 TEST(ReferenceTest, TracksAConstantVelocityGoalWithoutLag) {
   ReferenceGenerator r;
   r.reset(0.0, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 0.0);
@@ -367,40 +303,166 @@ TEST(ReferenceTest, TracksAConstantVelocityGoalWithoutLag) {
   EXPECT_NEAR(r.sample(t + 1.0).p.x(), 5 * (t + 1) - 10, 1e-2);
 }
 
-// A vehicle that lags its reference (8 m/s) still closes in order: the schedule leads the
-// measured cage offset by at most catch_max_lead, and the attempt is not declared missed while
-// the cage is still behind the ball (only after catch_overrun more metres of schedule).
-TEST(GuidanceTest, ChaseDoesNotRunAheadOfALaggingVehicle) {
-  GuidanceSettings gs;
-  ChaseStrategy chase;
+// ---- the chase (ChaseStrategy): a planned approach relative to the ball ---------------------
+TEST(CatchPlanTest, QuinticMeetsItsBoundaryConditions) {
+  const Eigen::Vector3d p0(-4, 0.3, -1.2), v0(0.5, -0.2, 0.1), a0(0.2, 0, -0.3);
+  const Eigen::Vector3d p1(0, 0, 0), v1(1.5, 0, 1.5), a1(0, 0, 0);
+  const double T = 2.7;
+  const auto c = quintic(p0, v0, a0, p1, v1, a1, T);
+  Eigen::Vector3d p, v, a;
+  eval_quintic(c, T, 0.0, p, v, a);
+  EXPECT_LT((p - p0).norm(), 1e-12);
+  EXPECT_LT((v - v0).norm(), 1e-12);
+  EXPECT_LT((a - a0).norm(), 1e-12);
+  eval_quintic(c, T, T, p, v, a);
+  EXPECT_LT((p - p1).norm(), 1e-12);
+  EXPECT_LT((v - v1).norm(), 1e-12);
+  EXPECT_LT((a - a1).norm(), 1e-11);
+  // v and a are the derivatives of p (central differences, step 1e-5: error ~1e-9)
+  for (double t : {0.3, 1.1, 2.2}) {
+    Eigen::Vector3d pp, vp, ap, pm, vm, am;
+    eval_quintic(c, T, t + 1e-5, pp, vp, ap);
+    eval_quintic(c, T, t - 1e-5, pm, vm, am);
+    eval_quintic(c, T, t, p, v, a);
+    EXPECT_LT(((pp - pm) / 2e-5 - v).norm(), 1e-8);
+    EXPECT_LT(((vp - vm) / 2e-5 - a).norm(), 1e-7);
+  }
+  // after T: straight on at the final velocity
+  eval_quintic(c, T, T + 0.5, p, v, a);
+  EXPECT_LT((p - (p1 + 0.5 * v1)).norm(), 1e-12);
+}
+
+namespace {
+// a ball at constant velocity (no swing), the vehicle matched behind and below it
+GuidanceInput straight_ball_input(const GuidanceSettings& gs, double t) {
   GuidanceInput in;
+  in.time_s = t;
   in.ball.valid = true;
   in.ball.age_s = 0.0;
   in.ball.position_sigma = 0.1;
-  in.ball.position = {10, 0, 10};
   in.ball.velocity = {8, 0, 0};
+  in.ball.position = Eigen::Vector3d(10, 5, 10) + in.ball.velocity * t;
   in.target = in.ball;
   in.target.position.z() += gs.tether_length;
-  in.position = in.ball.position - Eigen::Vector3d(4, 0, 1.2 + gs.gripper_height);
+  return in;
+}
+}  // namespace
+
+TEST(GuidanceTest, ChaseStartsAtTheVehicleAndEntersDiagonallyFromBehindBelow) {
+  GuidanceSettings gs;
+  ChaseStrategy chase;
+  GuidanceInput in = straight_ball_input(gs, 0.0);
+  in.position = in.ball.position - Eigen::Vector3d(4, 0.4, 1.2 + gs.gripper_height);
+  in.velocity = in.ball.velocity + Eigen::Vector3d(0.3, 0, 0);
+  CatchPlan plan;
+  chase.begin(in, gs, plan);
+  ASSERT_GE(plan.duration, gs.catch_plan_min_time);
+  ASSERT_LE(plan.duration, gs.catch_plan_max_time);
+  // bumpless: the goal at the start is the vehicle's own position and velocity
+  const Goal g0 = chase.goal(in, gs, plan);
+  EXPECT_LT((g0.position - in.position).norm(), 1e-9);
+  EXPECT_LT((g0.velocity - in.velocity).norm(), 1e-9);
+  EXPECT_FALSE(chase.finished(in, gs, plan));
+  // the plan does not depend on where the vehicle is later (no feedback through the guidance)
+  GuidanceInput mid = straight_ball_input(gs, 0.5 * plan.duration);
+  mid.position = in.position;  // a vehicle that did not move at all
+  const Goal gm = chase.goal(mid, gs, plan);
+  mid.position += Eigen::Vector3d(1, -1, 0.5);
+  EXPECT_LT((chase.goal(mid, gs, plan).position - gm.position).norm(), 1e-12);
+  // at T: the cage centre is on the ball, moving into it along and upwards at the entry speeds
+  const GuidanceInput e = straight_ball_input(gs, plan.duration);
+  const Goal ge = chase.goal(e, gs, plan);
+  const Eigen::Vector3d cage = ge.position + Eigen::Vector3d(0, 0, gs.gripper_height);
+  EXPECT_LT((cage - e.ball.position).norm(), 1e-9);
+  const Eigen::Vector3d rel_v = ge.velocity - e.ball.velocity;
+  EXPECT_NEAR(rel_v.x(), gs.catch_entry_along_speed, 1e-9);
+  EXPECT_NEAR(rel_v.y(), 0.0, 1e-9);
+  EXPECT_NEAR(rel_v.z(), gs.catch_entry_climb_speed, 1e-9);
+  EXPECT_LT(rel_v.norm(), flytrap::sim::GripperConfig{}.max_capture_speed);  // a gentle entry
+  // after the entry the climb turns into a descent (away from the tether and the target), and
+  // the attempt ends pass_time after the entry
+  const GuidanceInput after = straight_ball_input(gs, plan.duration + gs.catch_pass_time);
+  const Goal ga = chase.goal(after, gs, plan);
+  EXPECT_LT(ga.velocity.z() - after.ball.velocity.z(), 0.0);
+  EXPECT_FALSE(chase.finished(after, gs, plan));
+  EXPECT_TRUE(chase.finished(straight_ball_input(gs, plan.duration + gs.catch_pass_time + 0.02), gs, plan));
+}
+
+TEST(GuidanceTest, ChasePreviewIsTheFutureGoal) {
+  // for a ball at constant velocity, the preview tau ahead equals the goal computed at t + tau:
+  // the reference generator integrates towards the plan's real future
+  GuidanceSettings gs;
+  ChaseStrategy chase;
+  GuidanceInput in = straight_ball_input(gs, 0.0);
+  in.position = in.ball.position - Eigen::Vector3d(3, 0, 1.0 + gs.gripper_height);
   in.velocity = in.ball.velocity;
   CatchPlan plan;
   chase.begin(in, gs, plan);
-  // the vehicle keeps 4 m behind the ball (it never closes)
-  auto at = [&](double t) {
-    GuidanceInput x = in;
-    x.time_s = t;
-    x.ball.position += in.ball.velocity * t;
-    x.position += in.ball.velocity * t;
-    return x;
-  };
-  const double t_sched_past = gs.catch_closing_ramp + (4.0 + gs.catch_pass_distance) / gs.catch_closing_speed + 0.2;
-  const GuidanceInput x = at(t_sched_past);
-  const Goal g = chase.goal(x, gs, plan);
-  const double grip_x = x.position.x();
-  EXPECT_NEAR(g.position.x() - grip_x, gs.catch_max_lead, 1e-9);  // leads the vehicle by max_lead
-  EXPECT_FALSE(chase.finished(x, gs, plan));  // the schedule is past the ball, the cage is not
-  const double t_overrun = t_sched_past + (gs.catch_overrun + 0.1) / gs.catch_closing_speed;
-  const GuidanceInput y = at(t_overrun);
-  (void)chase.goal(y, gs, plan);
-  EXPECT_TRUE(chase.finished(y, gs, plan));  // but not forever
+  const double t = 0.4;
+  const Goal g = chase.goal(straight_ball_input(gs, t), gs, plan);
+  ASSERT_NE(g.preview, nullptr);
+  for (double tau : {0.1, 0.7, 1.5, 2.0}) {
+    Eigen::Vector3d p, v, a;
+    ASSERT_TRUE(g.preview(g.preview_ctx, tau, p, v, a));
+    CatchPlan copy = plan;
+    const Goal later = chase.goal(straight_ball_input(gs, t + tau), gs, copy);
+    EXPECT_LT((p - later.position).norm(), 1e-9) << "tau " << tau;
+    EXPECT_LT((v - later.velocity).norm(), 1e-9) << "tau " << tau;
+  }
+  // the stale ball: the plan continues on the ball's prediction, and ends after catch_max_stale
+  GuidanceInput blind = straight_ball_input(gs, 1.0);
+  blind.ball.age_s = 0.6;
+  blind.ball.position = plan.last_ball.position;  // no new measurement since t = 0.4
+  const Goal gb = chase.goal(blind, gs, plan);
+  EXPECT_TRUE(gb.holds_plan);
+  CatchPlan copy = plan;
+  EXPECT_LT((gb.position - chase.goal(straight_ball_input(gs, 1.0), gs, copy).position).norm(), 1e-9);
+  blind.time_s = 0.4 + gs.catch_max_stale + 0.05;
+  EXPECT_TRUE(chase.finished(blind, gs, plan));
+}
+
+namespace {
+// a goal that moves on a circle (radius 10 m, 8 m/s) and says so through its preview
+struct CircleGoal {
+  double t0 = 0.0;
+  static bool preview(const void* ctx, double tau, Eigen::Vector3d& p, Eigen::Vector3d& v, Eigen::Vector3d& a) {
+    const double t = static_cast<const CircleGoal*>(ctx)->t0 + tau, w = 0.8, r = 10.0;
+    p = Eigen::Vector3d(r * std::cos(w * t), r * std::sin(w * t), 5.0);
+    v = Eigen::Vector3d(-r * w * std::sin(w * t), r * w * std::cos(w * t), 0.0);
+    a = Eigen::Vector3d(-r * w * w * std::cos(w * t), -r * w * w * std::sin(w * t), 0.0);
+    return true;
+  }
+};
+}  // namespace
+
+TEST(ReferenceTest, FollowsAGoalPreviewOverTheHorizon) {
+  // the quadratic extrapolation of a circling goal leaves the circle within the horizon (6.4 m/s^2
+  // held 2 s: 3 m off); with the preview the whole tabulated horizon stays on it
+  ReferenceGenerator r;
+  CircleGoal c;
+  Goal g;
+  g.max_speed = 12;
+  g.max_accel = 8;
+  g.stiffness = 3.0;
+  g.preview = &CircleGoal::preview;
+  g.preview_ctx = &c;
+  Eigen::Vector3d p, v, a;
+  CircleGoal::preview(&c, 0.0, p, v, a);
+  r.reset(0.0, p, v, 0.0);
+  const double dt = 0.01;
+  for (int k = 1; k <= 1000; ++k) {
+    c.t0 = k * dt;
+    CircleGoal::preview(&c, 0.0, g.position, g.velocity, g.acceleration);
+    r.update(c.t0, dt, g, 2.0, 0.05);
+  }
+  double worst = 0.0;
+  for (double tau = 0.0; tau <= 2.0; tau += 0.1) {
+    CircleGoal::preview(&c, tau, p, v, a);
+    worst = std::max(worst, (r.sample(c.t0 + tau).p - p).norm());
+  }
+  EXPECT_LT(worst, 0.05);  // integration error of the 0.05 s table steps, not a drift off the circle
+  g.preview = nullptr;  // without it: the extrapolated goal drifts off the circle
+  r.update(c.t0 + dt, dt, g, 2.0, 0.05);
+  CircleGoal::preview(&c, 2.0 + dt, p, v, a);
+  EXPECT_GT((r.sample(c.t0 + dt + 2.0).p - p).norm(), 1.0);
 }

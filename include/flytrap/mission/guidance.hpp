@@ -1,7 +1,7 @@
 #pragma once
 // Guidance per mission state: where to go, how fast, with which controller profile. Guidance is
 // pure: it maps (own state, target and ball estimates, state time) to a moving goal
-//   g(tau) = p + v tau + a tau^2 / 2     (tau >= 0, seconds from now)
+//   g(tau) = p + v tau + a tau^2 / 2     (tau >= 0, seconds from now; or a plan's own preview)
 // for the reference the vehicle should track, plus a speed cap. The runner turns the goal into a
 // smooth reference (mission/reference.hpp) or a planned trajectory, and the NMPC tracks it.
 //
@@ -12,10 +12,11 @@
 //    under 6 m (a safety cap on the closing speed);
 //  - CATCH_BALL: align the ball with the gripper (mounted above the centre of mass); keep flying
 //    the plan when the ball leaves the field of view.
-// Catch geometry used here (the "chase" strategy): the gripper goal is the predicted ball plus an
-// offset behind (along the ball's horizontal velocity) and below, both shrinking to zero over the
-// catch time, so the vehicle matches the ball's velocity from behind/below and then rises and
-// closes gently: the relative velocity at capture is (d0, h0) / T_catch.
+// Catch geometry used here (the "chase" strategy, ChaseStrategy): at the start of CATCH_BALL the
+// cage's offset from the ball, in the ball's motion frame, is planned as a quintic from the
+// vehicle's measured relative state to zero offset with a small diagonal entry velocity (from
+// behind and below); the goal is the ball's prediction plus that offset, previewed over the
+// reference horizon.
 //
 // Strategies are pluggable (`CatchStrategy`): issue 9's predictive intercept implements the same
 // interface and is selected by `InterceptStrategy`.
@@ -61,6 +62,10 @@ struct Goal {
   ControlProfile control = ControlProfile::Normal;
   bool holds_plan = false;         ///< CATCH_BALL: the goal comes from a frozen plan
   double max_vertical_speed = 4.0; ///< reference climb / sink rate cap [m/s]
+  /// Optional preview of the goal's future (a planned manoeuvre): fills p, v, a of the goal tau
+  /// seconds from now; without it the goal is extrapolated as p + v tau + a tau^2 / 2.
+  bool (*preview)(const void* ctx, double tau, Eigen::Vector3d& p, Eigen::Vector3d& v, Eigen::Vector3d& a) = nullptr;
+  const void* preview_ctx = nullptr;
   /// the reference stays in this box (the runner sets it from the geofence)
   Eigen::Vector3d box_min = Eigen::Vector3d::Constant(-1e9);
   Eigen::Vector3d box_max = Eigen::Vector3d::Constant(1e9);
@@ -83,26 +88,29 @@ struct GuidanceSettings {
   double tether_length = 1.45;       ///< ball under the target [m]
   double min_altitude = 1.5;         ///< never lower than this [m]
   // catch (chase strategy)
-  double catch_closing_speed = 2.0;  ///< relative speed along the ball's motion while closing [m/s]
-  double catch_closing_ramp = 0.8;   ///< the closing speed ramps up over this time [s]
-  double catch_level_distance = 1.6; ///< the cage is level with the ball from this far behind [m]
-  double catch_pass_distance = 0.6;  ///< the attempt ends this far past the ball [m]
-  double catch_level_offset = 0.0;   ///< cage centre this far above the ball centre when level [m]
   double catch_max_stale = 0.8;      ///< abort when the ball was not measured for this long [s]
-  /// the scheduled offset never leads the measured one (ball estimate - cage, along the motion) by
-  /// more than this: a vehicle that lags its reference (8 m/s) still closes and rises in order [m]
-  double catch_max_lead = 0.8;
-  double catch_overrun = 3.0;        ///< the attempt ends at the latest this far past the ball on the schedule [m]
   double catch_max_sigma = 0.5;      ///< catch only with a ball estimate this good [m]
+  // planned chase: a quintic in the ball's frame from the vehicle's relative state to the ball
+  double catch_entry_along_speed = 1.5;  ///< cage minus ball velocity at the entry, along the motion [m/s]
+  double catch_entry_climb_speed = 1.5;  ///< ... and upwards: a diagonal entry from behind-below [m/s]
+  double catch_plan_min_time = 1.5;      ///< the approach takes at least this long [s]
+  double catch_plan_max_time = 4.0;      ///< ... and at most [s]
+  double catch_plan_mean_speed = 1.6;    ///< approach duration = distance / this, clamped [m/s]
+  double catch_pass_time = 0.35;         ///< the plan continues this long past the ball, then ends [s]
   double catch_max_target_accel = 3.0;  ///< ... and not in a hard turn [m/s^2]
   double catch_start_max_error = 2.0;   ///< ... and when close to the follow pose [m]
+  double catch_start_max_rel_speed = 2.0;  ///< ... and moving with the target (|v - v_target|) [m/s]
   // balloons
   double balloon_standoff = 3.0;     ///< approach point this far from the balloon [m]
   double balloon_pass_speed = 2.0;   ///< burst pass speed [m/s]
   // limits of the smooth reference
   double ref_accel_search = 2.0;
-  double ref_accel_fast = 8.0;
-  double ref_accel_catch = 10.0;
+  // Within the vehicle's reach: the M210's 35 deg tilt gives g tan(35 deg) = 6.9 m/s^2 in level
+  // flight, less ~1.5 m/s^2 of drag at 10 m/s. With caps of 8 and 10 (before) the reference ran
+  // away from the vehicle (tracking error at the closest pass 0.45 m, 45 geofence violations in
+  // 100 trials); with these it is 0.1 m and none (docs/results.md).
+  double ref_accel_fast = 5.0;
+  double ref_accel_catch = 5.5;
 };
 
 /// The inputs every guidance rule reads.
@@ -145,12 +153,76 @@ struct CatchPlan {
   bool active = false;
   double start_time_s = 0.0;
   Eigen::Vector3d direction = Eigen::Vector3d::UnitX();  ///< horizontal, along the ball motion
-  double start_back = 4.0;   ///< horizontal offset behind the ball at the start [m]
-  double start_below = 1.2;  ///< vertical offset below at the start [m]
-  double measured_back = 1e9;  ///< measured cage offset behind the ball along `direction` [m] (chase)
   TrackEstimate last_ball;   ///< ball estimate used when the ball leaves the field of view
   double last_ball_time_s = 0.0;
+  /// planned chase: duration and the quintic coefficients of the cage-minus-ball offset in the
+  /// ball's frame (along, cross, up), offset(tau) = sum_i coeff.col(i) tau^i
+  double duration = 0.0;
+  Eigen::Matrix<double, 3, 6> coeff = Eigen::Matrix<double, 3, 6>::Zero();
+  Eigen::Vector3d entry_velocity = Eigen::Vector3d::Zero();  ///< offset rate at the entry (frame)
+  // preview context, refreshed by every goal() call
+  double now_s = 0.0;          ///< time of the last goal() call
+  double ball_age_s = 0.0;     ///< age of `last_ball` then
+  double gripper_height = 0.0;
+  double min_z = 0.0;
+  Eigen::Vector3d target_accel = Eigen::Vector3d::Zero();
 };
+
+/// The ball's motion frame: columns along (horizontal velocity), cross (left), up.
+inline Eigen::Matrix3d ball_frame(const Eigen::Vector3d& along) {
+  Eigen::Matrix3d f;
+  f.col(0) = along;
+  f.col(1) = Eigen::Vector3d(-along.y(), along.x(), 0.0);  // z x along
+  f.col(2) = Eigen::Vector3d::UnitZ();
+  return f;
+}
+
+/// Quintic on [0, T] per row with the given boundary position, velocity, acceleration.
+inline Eigen::Matrix<double, 3, 6> quintic(const Eigen::Vector3d& p0, const Eigen::Vector3d& v0,
+                                           const Eigen::Vector3d& a0, const Eigen::Vector3d& p1,
+                                           const Eigen::Vector3d& v1, const Eigen::Vector3d& a1, double T) {
+  Eigen::Matrix<double, 3, 6> c;
+  const double T2 = T * T, T3 = T2 * T, T4 = T3 * T, T5 = T4 * T;
+  c.col(0) = p0;
+  c.col(1) = v0;
+  c.col(2) = 0.5 * a0;
+  const Eigen::Vector3d dp = p1 - p0 - v0 * T - 0.5 * a0 * T2;
+  const Eigen::Vector3d dv = v1 - v0 - a0 * T;
+  const Eigen::Vector3d da = a1 - a0;
+  c.col(3) = (10 * dp - 4 * dv * T + 0.5 * da * T2) / T3;
+  c.col(4) = (-15 * dp + 7 * dv * T - da * T2) / T4;
+  c.col(5) = (6 * dp - 3 * dv * T + 0.5 * da * T2) / T5;
+  return c;
+}
+
+/// Position, velocity and acceleration of a quintic at tau (clamped to [0, T]; linear after T).
+inline void eval_quintic(const Eigen::Matrix<double, 3, 6>& c, double T, double tau, Eigen::Vector3d& p,
+                         Eigen::Vector3d& v, Eigen::Vector3d& a) {
+  const double t = std::clamp(tau, 0.0, T);
+  p = c.col(0) + t * (c.col(1) + t * (c.col(2) + t * (c.col(3) + t * (c.col(4) + t * c.col(5)))));
+  v = c.col(1) + t * (2 * c.col(2) + t * (3 * c.col(3) + t * (4 * c.col(4) + t * 5 * c.col(5))));
+  a = 2 * c.col(2) + t * (6 * c.col(3) + t * (12 * c.col(4) + t * 20 * c.col(5)));
+  if (tau > T) {
+    p += v * (tau - T);
+    a.setZero();
+  }
+}
+
+/// The planned chase's offset after the entry (tau > T): on along at the entry speed, the climb
+/// stopped and turned into a descent (the cage must not follow the tether up to the target).
+inline void pass_offset(const Eigen::Matrix<double, 3, 6>& c, double T, double tau, double sink,
+                        Eigen::Vector3d& p, Eigen::Vector3d& v, Eigen::Vector3d& a) {
+  eval_quintic(c, T, std::min(tau, T), p, v, a);
+  if (tau <= T) return;
+  const double dt = tau - T;
+  p.x() += v.x() * dt;
+  p.y() += v.y() * dt;
+  const double vz0 = v.z(), k = 0.15;  // climb rate decays to -sink with time constant k
+  p.z() += -sink * dt + (vz0 + sink) * k * (1.0 - std::exp(-dt / k));
+  v.z() = -sink + (vz0 + sink) * std::exp(-dt / k);
+  a.setZero();
+  a.z() = -(vz0 + sink) / k * std::exp(-dt / k);
+}
 
 /// Chase: the paper's (ChaseStrategy below). Intercept: issue 9's predictive intercept on the
 /// learned figure eight (mission/intercept_strategy.hpp).
@@ -208,17 +280,17 @@ inline Goal follow_short_goal(const GuidanceInput& in, const GuidanceSettings& s
   return g;
 }
 
-/// The paper's chase, made precise for a cage above the centre of mass. Along the ball's
-/// horizontal motion e (updated every tick) the cage's offset behind the ball is
-///   s(t) = s0 - v_c R(t),  R(t) = t_r (u^3 - u^4 / 2) for u = t / t_r < 1, t_r / 2 + (t - t_r) after,
-/// i.e. the closing speed ramps smoothly from 0 to v_c (relative speed at capture ~ v_c, far under
-/// the cage's limit), and the vertical offset below the ball is
-///   h(s) = h0 S((s - L) / (s0 - L)),  S(x) = 3x^2 - 2x^3 on [0, 1],
-/// so the cage rises from below and is level with the ball (and the camera still sees it) for the
-/// last L metres: the ball then enters the cage from behind through its open side, the tether
-/// above the hull. Cross-track errors and the height error are what decide a catch; both are
-/// measured by the camera's bearing (precise), while the poor box range lies along e. The attempt
-/// ends `pass` metres past the ball (a miss), or when the ball estimate is stale.
+/// The paper's chase as a plan: at the start of CATCH_BALL the cage's offset from the ball,
+/// expressed in the ball's motion frame (along its horizontal velocity, cross, up), is planned
+/// as a quintic in time from the vehicle's measured relative position and velocity to zero
+/// offset, arriving with a small relative velocity (entry_along, 0, entry_climb): the cage comes
+/// from behind and below and sweeps diagonally through the ball. A diagonal entry presents the
+/// cage's largest cross-section (2 r sin + h cos of the entry angle) to the ball, so it tolerates
+/// more along / vertical error than a level or a vertical entry. Every tick the goal is the
+/// ball's prediction plus the planned offset (in the current frame), with the plan's velocity
+/// and acceleration as feed-forward; the plan does not depend on the vehicle's state after the
+/// start (no feedback loop through the guidance). It ends `pass_time` after the entry, or when the
+/// ball estimate is stale.
 class ChaseStrategy final : public CatchStrategy {
  public:
   void begin(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
@@ -226,26 +298,16 @@ class ChaseStrategy final : public CatchStrategy {
     plan.active = true;
     plan.start_time_s = in.time_s;
     plan.direction = horizontal_direction(ball.velocity, ball.position - in.position);
-    const Eigen::Vector3d grip = in.position + s.gripper_height * Eigen::Vector3d::UnitZ();
-    const Eigen::Vector3d rel = ball.position - grip;
-    plan.start_back = std::clamp(rel.dot(plan.direction), s.catch_level_distance + 0.5, 8.0);
-    plan.start_below = std::clamp(rel.z(), 0.0, 3.0);
-    plan.measured_back = rel.dot(plan.direction);
     plan.last_ball = ball;
     plan.last_ball_time_s = in.time_s;
-  }
-
-  /// Along-track offset behind the ball and its rate at time t into the attempt.
-  static void along(const GuidanceSettings& s, const CatchPlan& plan, double t, double& off, double& rate) {
-    const double tr = s.catch_closing_ramp, vc = s.catch_closing_speed;
-    if (t < tr) {
-      const double u = t / tr;
-      off = plan.start_back - vc * tr * (u * u * u - 0.5 * u * u * u * u);
-      rate = -vc * (3 * u * u - 2 * u * u * u);
-    } else {
-      off = plan.start_back - vc * (0.5 * tr + (t - tr));
-      rate = -vc;
-    }
+    const Eigen::Matrix3d F = ball_frame(plan.direction);
+    const Eigen::Vector3d grip = in.position + s.gripper_height * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d r0 = F.transpose() * (grip - ball.position);
+    const Eigen::Vector3d v0 = F.transpose() * (in.velocity - ball.velocity);
+    plan.entry_velocity = Eigen::Vector3d(s.catch_entry_along_speed, 0.0, s.catch_entry_climb_speed);
+    plan.duration = std::clamp(r0.norm() / s.catch_plan_mean_speed, s.catch_plan_min_time, s.catch_plan_max_time);
+    plan.coeff = quintic(r0, v0, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), plan.entry_velocity,
+                         Eigen::Vector3d::Zero(), plan.duration);
   }
 
   Goal goal(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
@@ -255,55 +317,48 @@ class ChaseStrategy final : public CatchStrategy {
       plan.last_ball_time_s = in.time_s;
     }
     const TrackEstimate& ball = fresh ? in.ball : plan.last_ball;
-    const double tau = fresh ? 0.0 : in.time_s - plan.last_ball_time_s;
-    const Eigen::Vector3d bp = ball.predict(tau, 0.3);
-    const Eigen::Vector3d bv = ball.predict_velocity(tau, 0.3);
+    const double tau_b = fresh ? 0.0 : in.time_s - plan.last_ball_time_s;
+    const Eigen::Vector3d bv = ball.predict_velocity(tau_b, 0.3);
     plan.direction = horizontal_direction(bv, plan.direction);
-    const double t = in.time_s - plan.start_time_s;
-    double off = 0, rate = 0;
-    along(s, plan, t, off, rate);
-    // measured offset of the cage behind the ball: the schedule may not lead it by more than max_lead
-    const Eigen::Vector3d grip = in.position + s.gripper_height * Eigen::Vector3d::UnitZ();
-    const double measured = (bp - grip).dot(plan.direction);
-    if (off < measured - s.catch_max_lead) {
-      off = measured - s.catch_max_lead;
-      rate = -s.catch_closing_speed;
-    }
-    plan.measured_back = measured;
-    const double L = s.catch_level_distance;
-    const double span = std::max(plan.start_back - L, 1e-3);
-    const double x = std::clamp((off - L) / span, 0.0, 1.0);
-    const double h = plan.start_below * x * x * (3 - 2 * x);
-    const double dh = (off > L && off < plan.start_back) ? plan.start_below * 6 * x * (1 - x) * rate / span : 0.0;
-    const Eigen::Vector3d z = Eigen::Vector3d::UnitZ();
-    // past the ball (a miss): drop below the tether before falling back
-    const double drop = off < 0 ? std::min(1.0, -off / std::max(s.catch_pass_distance, 1e-3)) * 1.0 : 0.0;
-    const Eigen::Vector3d offset = -off * plan.direction - h * z + (s.catch_level_offset - drop) * z;
-    const Eigen::Vector3d doffset = -rate * plan.direction - dh * z;
+    plan.now_s = in.time_s;
+    plan.ball_age_s = tau_b;
+    plan.gripper_height = s.gripper_height;
+    plan.min_z = s.min_altitude + 1.0;
+    plan.target_accel = in.target.valid ? in.target.acceleration : Eigen::Vector3d::Zero();
     Goal g;
-    g.position = bp + offset - s.gripper_height * z;
-    g.position.z() = std::max(g.position.z(), s.min_altitude + 1.0);
-    g.velocity = bv + doffset;
-    // feed-forward: the carrier's (target's) acceleration, smoother than the swinging ball's
-    g.acceleration = in.target.valid ? in.target.acceleration : Eigen::Vector3d::Zero();
+    preview(&plan, 0.0, g.position, g.velocity, g.acceleration);
+    g.preview = &ChaseStrategy::preview;
+    g.preview_ctx = &plan;
     g.yaw = std::atan2(plan.direction.y(), plan.direction.x());
-    g.max_speed = bv.norm() + s.catch_closing_speed + 3.0;
+    g.max_speed = bv.norm() + 6.0;
     g.max_accel = s.ref_accel_catch;
-    g.stiffness = 3.0;
+    g.stiffness = 4.0;
     g.control = ControlProfile::Aggressive;
     g.holds_plan = !fresh;
     return g;
   }
 
+  /// The goal tau seconds after the last goal() call: the ball's prediction plus the planned
+  /// offset (in the ball's frame at that time), the carrier's acceleration as feed-forward.
+  static bool preview(const void* ctx, double tau, Eigen::Vector3d& p, Eigen::Vector3d& v, Eigen::Vector3d& a) {
+    const CatchPlan& plan = *static_cast<const CatchPlan*>(ctx);
+    const TrackEstimate& ball = plan.last_ball;
+    const Eigen::Vector3d bp = ball.predict(plan.ball_age_s + tau, 0.3);
+    const Eigen::Vector3d bv = ball.predict_velocity(plan.ball_age_s + tau, 0.3);
+    const Eigen::Matrix3d F = ball_frame(horizontal_direction(bv, plan.direction));
+    Eigen::Vector3d r, rv, ra;
+    pass_offset(plan.coeff, plan.duration, plan.now_s + tau - plan.start_time_s, 1.0, r, rv, ra);
+    p = bp + F * r - plan.gripper_height * Eigen::Vector3d::UnitZ();
+    p.z() = std::max(p.z(), plan.min_z);
+    v = bv + F * rv;
+    a = plan.target_accel + F * ra;
+    return true;
+  }
+
   [[nodiscard]] bool finished(const GuidanceInput& in, const GuidanceSettings& s,
                               const CatchPlan& plan) const override {
     const double t = in.time_s - plan.start_time_s;
-    double off = 0, rate = 0;
-    along(s, plan, t, off, rate);
-    const bool stale = in.time_s - plan.last_ball_time_s > s.catch_max_stale;
-    // past the ball: measured (the schedule alone would end an attempt the vehicle lags behind)
-    return (off < -s.catch_pass_distance && plan.measured_back < -s.catch_pass_distance) ||
-           off < -s.catch_pass_distance - s.catch_overrun || stale;
+    return t > plan.duration + s.catch_pass_time || in.time_s - plan.last_ball_time_s > s.catch_max_stale;
   }
 
   [[nodiscard]] bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const override {
@@ -312,9 +367,8 @@ class ChaseStrategy final : public CatchStrategy {
     if (in.target.acceleration.head<2>().norm() > s.catch_max_target_accel) return false;
     const Goal f = follow_short_goal(in, s);
     return (f.position - in.position).norm() < s.catch_start_max_error &&
-           (in.velocity - in.target.velocity).norm() < 2.0;
-  }
-};
+           (in.velocity - in.target.velocity).norm() < s.catch_start_max_rel_speed;
+  }};
 
 /// All per-state guidance rules, with the catch strategy plugged in.
 class Guidance {

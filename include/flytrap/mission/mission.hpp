@@ -61,6 +61,7 @@ struct MissionSettings {
   double geofence_margin = 2.0;       ///< the reference keeps this far inside the geofence [m]
   double target_keepout = 1.0;        ///< horizontal margin around the target's body [m]
   double target_keepout_below = 1.3;  ///< ... inside which the CoM stays this far below it [m]
+  double catch_max_climb = 0.3;       ///< CATCH_BALL: cage centre at most this far above the ball estimate [m]
   GuidanceSettings guidance;
   SearchSettings search;
   EventSettings events;
@@ -82,8 +83,15 @@ struct MissionSettings {
       return Result::error(Status::InvalidInput, "mission.replan_rate: %g must be in (0, control_rate]", replan_rate);
     if (!(horizon > 0.1 && horizon <= 6.0))
       return Result::error(Status::InvalidInput, "mission.horizon: %g outside (0.1, 6] s", horizon);
-    if (!(guidance.standoff > 0.5 && guidance.catch_closing_speed > 0.1))
-      return Result::error(Status::InvalidInput, "mission.guidance: standoff must be > 0.5 m and catch_closing_speed > 0.1 m/s");
+    if (!(guidance.standoff > 0.5))
+      return Result::error(Status::InvalidInput, "mission.guidance.standoff = %g must be > 0.5 m", guidance.standoff);
+    if (!(guidance.catch_plan_min_time > 0.2 && guidance.catch_plan_max_time >= guidance.catch_plan_min_time &&
+          guidance.catch_plan_mean_speed > 0.1))
+      return Result::error(Status::InvalidInput,
+                           "mission.guidance: catch_plan_min_time must be > 0.2 s, catch_plan_max_time >= it and "
+                           "catch_plan_mean_speed > 0.1 m/s");
+    if (!(guidance.ref_accel_fast > 0.5 && guidance.ref_accel_catch > 0.5))
+      return Result::error(Status::InvalidInput, "mission.guidance: ref_accel_fast and ref_accel_catch must be > 0.5 m/s^2");
     if (!(max_wall_s > 0)) return Result::error(Status::InvalidInput, "mission.max_wall_s must be > 0");
     return Result::success();
   }
@@ -125,6 +133,14 @@ struct AttemptRecord {
   double est_along = 0, est_cross = 0, est_vertical = 0, est_age = 0;
   /// Reference (what the controller was asked to fly) minus the vehicle, same frame [m].
   double track_along = 0, track_cross = 0, track_vertical = 0;
+  /// At the start: vehicle minus reference distance [m], |v - v_target| [m/s], the target
+  /// estimate's horizontal acceleration [m/s^2]; the largest true target acceleration during it.
+  double start_track_error = 0, start_rel_speed = 0, start_target_accel = 0, max_target_accel = 0;
+  /// At the closest approach: the goal's cage position minus the ball estimate, and the
+  /// reference minus the goal (the reference filter's lag), same frame [m].
+  double plan_along = 0, plan_cross = 0, plan_vertical = 0;
+  double lag_along = 0, lag_cross = 0, lag_vertical = 0;
+  bool ended_stale = false;  ///< missed because the ball estimate went stale
 };
 
 struct TrialResult {
@@ -552,6 +568,9 @@ class MissionRunner {
       guidance_->strategy().begin(in, guidance_->settings(), plan_);
       AttemptRecord a;
       a.start_s = world_.time();
+      a.start_track_error = (last_ref_ - world_.interceptor().position).norm();
+      a.start_rel_speed = (in.velocity - in.target.velocity).norm();
+      a.start_target_accel = in.target.acceleration.head<2>().norm();
       result_.attempt_log.push_back(a);
     }
     if (s == State::SEARCH) search_origin_ = search_clock_;
@@ -602,6 +621,7 @@ class MissionRunner {
     }
     if (s == State::CATCH_BALL) {
       auto& a = result_.attempt_log.back();
+      a.max_target_accel = std::max(a.max_target_accel, world_.target().acceleration.head<2>().norm());
       const double d = ball_distance();
       if (d < a.min_ball_distance && !world_.ball_caught()) {
         a.min_ball_distance = d;
@@ -623,9 +643,20 @@ class MissionRunner {
         a.track_along = te.dot(e);
         a.track_cross = te.dot(c);
         a.track_vertical = te.z();
+        const Eigen::Vector3d pe = goal_.position + ms_.guidance.gripper_height * z - be.position;
+        a.plan_along = pe.dot(e);
+        a.plan_cross = pe.dot(c);
+        a.plan_vertical = pe.z();
+        const Eigen::Vector3d le = last_ref_ - goal_.position;
+        a.lag_along = le.dot(e);
+        a.lag_cross = le.dot(c);
+        a.lag_vertical = le.z();
       }
       const GuidanceInput in = guidance_input(t);
-      if (guidance_->strategy().finished(in, guidance_->settings(), plan_)) dispatch(Event::CATCH_MISSED);
+      if (guidance_->strategy().finished(in, guidance_->settings(), plan_)) {
+        a.ended_stale = t - plan_.last_ball_time_s > ms_.guidance.catch_max_stale;
+        dispatch(Event::CATCH_MISSED);
+      }
     }
     if (s == State::SEARCH_BALLOONS && ctx_.balloons_left <= 0) dispatch(Event::ALL_BALLOONS_DONE);
     if (s == State::APPROACH_BALLOON) {
@@ -690,6 +721,11 @@ class MissionRunner {
       if ((in.target.position - own_p_).head<2>().norm() < near + 1.0)
         g.box_max.z() = std::min(g.box_max.z(), in.target.position.z() - ms_.target_keepout_below);
     }
+    // catching: the cage never climbs more than catch_max_climb above the ball's estimate (the
+    // target's body hangs a tether length above it; its own estimate may be stale up there)
+    if (s == State::CATCH_BALL && in.ball.valid)
+      g.box_max.z() = std::min(g.box_max.z(), std::max(in.ball.position.z() - ms_.guidance.gripper_height +
+                                                           ms_.catch_max_climb, g.box_min.z()));
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;
     if (s == State::SEARCH) search_clock_ += replan_every_ * dt_;

@@ -79,10 +79,12 @@ class ReferenceGenerator {
  private:
   static void step(Eigen::Vector3d& p, Eigen::Vector3d& v, Eigen::Vector3d& a, const Goal& g,
                    double tau, double dt) {
-    const Eigen::Vector3d gp = g.position + g.velocity * tau + 0.5 * g.acceleration * tau * tau;
-    const Eigen::Vector3d gv = g.velocity + g.acceleration * tau;
+    Eigen::Vector3d gp = g.position + g.velocity * tau + 0.5 * g.acceleration * tau * tau;
+    Eigen::Vector3d gv = g.velocity + g.acceleration * tau;
+    Eigen::Vector3d ga = g.acceleration;
+    if (g.preview != nullptr && tau > 0.0) g.preview(g.preview_ctx, tau, gp, gv, ga);
     const double w = g.stiffness;
-    Eigen::Vector3d acc = g.acceleration + w * w * (gp - p) + 2.0 * w * (gv - v);
+    Eigen::Vector3d acc = ga + w * w * (gp - p) + 2.0 * w * (gv - v);
     const double an = acc.norm();
     if (an > g.max_accel) acc *= g.max_accel / an;
     a = acc;
