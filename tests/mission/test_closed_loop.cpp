@@ -58,20 +58,22 @@ TEST(MissionClosedLoop, CatchesTheBallAt8mpsCalm) {
   expect_clean_catch(r);
 }
 
-// KNOWN FAILURE, disabled so CI stays meaningful (see the issue 8 note): the balloon pass
-// currently touches the poles (2 pole collisions on this seed). This is the acceptance test of
-// the balloon sub-mission; run it with --gtest_also_run_disabled_tests.
-TEST(MissionClosedLoop, DISABLED_BalloonsArePopped) {
-  MissionSettings ms;
-  ms.task = mission::Task::Balloons;
-  sim::Scenario sc = scenario(kSeedBalloons, 5.0, 150.0);
-  auto runner = std::make_unique<MissionRunner>();
-  ASSERT_TRUE(runner->setup(sc, ms).ok());
-  const TrialResult& r = runner->run();
-  EXPECT_GE(r.balloons_popped, 2) << "of " << r.balloons_total;
-  EXPECT_EQ(runner->world().stats().pole_collisions, 0);
-  EXPECT_EQ(r.geofence_violations, 0);
-  EXPECT_FALSE(r.caught);
+// The balloon sub-mission: balloons popped by passes over the pole tops, never touching a pole.
+// Two consecutive seeds (seeds 1-8 all pop 3 or more with no pole contact, see docs/mission.md).
+TEST(MissionClosedLoop, BalloonsArePopped) {
+  for (const std::uint64_t seed : {kSeedBalloons, kSeedBalloons + 1}) {
+    SCOPED_TRACE(testing::Message() << "seed " << seed);
+    MissionSettings ms;
+    ms.task = mission::Task::Balloons;
+    sim::Scenario sc = scenario(seed, 5.0, 150.0);
+    auto runner = std::make_unique<MissionRunner>();
+    ASSERT_TRUE(runner->setup(sc, ms).ok());
+    const TrialResult& r = runner->run();
+    EXPECT_GE(r.balloons_popped, 2) << "of " << r.balloons_total;
+    EXPECT_EQ(runner->world().stats().pole_collisions, 0);
+    EXPECT_EQ(r.geofence_violations, 0);
+    EXPECT_FALSE(r.caught);
+  }
 }
 
 TEST(MissionClosedLoop, SameSeedSameResult) {

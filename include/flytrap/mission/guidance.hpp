@@ -96,9 +96,19 @@ struct GuidanceSettings {
   double catch_max_sigma = 0.5;      ///< catch only with a ball estimate this good [m]
   double catch_max_target_accel = 3.0;  ///< ... and not in a hard turn [m/s^2]
   double catch_start_max_error = 2.0;   ///< ... and when close to the follow pose [m]
-  // balloons
+  // balloons. The pole top is the balloon's bottom, so the hull (a vertical cylinder of
+  // +-hull_height/2 about the CoM) clears a pole whenever the CoM is above the balloon centre,
+  // and it touches the balloon while the CoM is within hull_height/2 + radius above it
+  // (0.45 m for the defaults; the front needle plate within 0.12 + radius): the pass flies the CoM
+  // `balloon_pass_height` above the balloon centre, between the two.
   double balloon_standoff = 3.0;     ///< approach point this far from the balloon [m]
   double balloon_pass_speed = 2.0;   ///< burst pass speed [m/s]
+  double balloon_pass_height = 0.25; ///< CoM above the balloon centre during the pass [m]
+  double balloon_pass_through = 1.5; ///< the pass ends this far past the balloon centre [m]
+  /// search and transit altitude: above every pole top + balloon + hull_height/2 (4.68 m default)
+  double balloon_cruise_altitude = 5.0;
+  double balloon_descend_radius = 1.2; ///< leave the cruise altitude only this close to the stand-off point [m]
+  double balloon_gate = 1.0;         ///< balloon detections farther than this + 25 % of the range from the estimate are ignored [m]
   // limits of the smooth reference
   double ref_accel_search = 2.0;
   double ref_accel_fast = 8.0;
@@ -406,7 +416,9 @@ class Guidance {
     return g;
   }
 
-  /// SEARCH_BALLOONS: a lawn-mower sweep at low altitude (legs along x, `lanes` across y).
+  /// SEARCH_BALLOONS: a lawn-mower sweep at the cruise altitude (legs along x, `lanes` across y),
+  /// `t` the time spent searching (the sweep resumes where it was left). Below the cruise altitude
+  /// (after a pass) it first climbs in place: the poles are only cleared from above.
   [[nodiscard]] Goal search_balloons(const GuidanceInput& in, const Arena& arena, double t) const {
     Goal g;
     const int lanes = 4;
@@ -422,10 +434,15 @@ class Guidance {
     const double y = arena.min.y() + margin + (arena.max.y() - arena.min.y() - 2 * margin) * (lane + 0.5) / lanes;
     const bool forward = (k % 2) == 0;
     const double x = forward ? arena.min.x() + margin + f * len : arena.max.x() - margin - f * len;
-    g.position = Eigen::Vector3d(x, y, 5.0);
-    g.velocity = Eigen::Vector3d(forward ? speed : -speed, 0, 0);
-    g.yaw = forward ? 0.0 : 3.14159265358979;
-    (void)in;
+    const double zc = s_.balloon_cruise_altitude;
+    if (in.position.z() < zc - 0.5) {
+      g.position = Eigen::Vector3d(in.position.x(), in.position.y(), zc);
+      g.yaw = in.yaw;
+    } else {
+      g.position = Eigen::Vector3d(x, y, zc);
+      g.velocity = Eigen::Vector3d(forward ? speed : -speed, 0, 0);
+      g.yaw = forward ? 0.0 : 3.14159265358979;
+    }
     g.max_speed = speed * 1.5;
     g.max_accel = 2.0;
     g.stiffness = 0.6;
@@ -433,14 +450,30 @@ class Guidance {
     return g;
   }
 
-  /// APPROACH_BALLOON: stand off `balloon_standoff` from it, at its height (needle plates level).
+  /// Height of the CoM during the pass over `balloon` (see balloon_pass_height).
+  [[nodiscard]] double balloon_pass_z(const Eigen::Vector3d& balloon) const {
+    return std::max(balloon.z() + s_.balloon_pass_height, s_.min_altitude);
+  }
+
+  /// APPROACH_BALLOON: to the stand-off point `balloon_standoff` in front of the balloon (on the
+  /// line from the vehicle), at the cruise altitude; only within `balloon_descend_radius` of it
+  /// down to the pass height (the camera then sees the balloon almost level: good range in z).
+  /// Below the cruise altitude and farther away it climbs in place first.
   [[nodiscard]] Goal approach_balloon(const GuidanceInput& in, const Eigen::Vector3d& balloon) const {
     Goal g;
     Eigen::Vector3d d = balloon - in.position;
     d.z() = 0;
     const Eigen::Vector3d dir = d.norm() > 1e-6 ? Eigen::Vector3d(d / d.norm()) : Eigen::Vector3d::UnitX();
     g.position = balloon - s_.balloon_standoff * dir;
-    g.position.z() = std::max(balloon.z(), s_.min_altitude);
+    const double zc = std::max(s_.balloon_cruise_altitude, balloon_pass_z(balloon));
+    const double dist = (g.position - in.position).head<2>().norm();
+    if (dist <= s_.balloon_descend_radius) {
+      g.position.z() = balloon_pass_z(balloon);
+    } else if (in.position.z() < zc - 0.5) {
+      g.position = Eigen::Vector3d(in.position.x(), in.position.y(), zc);
+    } else {
+      g.position.z() = zc;
+    }
     g.yaw = std::atan2(dir.y(), dir.x());
     g.max_speed = 4.0;
     g.max_accel = 3.0;
@@ -449,18 +482,23 @@ class Guidance {
     return g;
   }
 
-  /// BURST_BALLOON: fly through the balloon centre at the pass speed, along the approach line.
+  /// BURST_BALLOON: from the stand-off point along `direction` at the pass speed, the CoM
+  /// `balloon_pass_height` above the balloon centre (the needle plate and the hull's upper part
+  /// go through the balloon, the hull's bottom stays above the pole top), to
+  /// `balloon_pass_through` past it, then hold (the state ends on the pop or its timeout).
   [[nodiscard]] Goal burst_balloon(const GuidanceInput& in, const Eigen::Vector3d& balloon,
                                    const Eigen::Vector3d& direction) const {
     Goal g;
-    (void)in;
-    g.position = balloon + 1.0 * direction;  // aim through it
-    g.position.z() = std::max(balloon.z(), s_.min_altitude);
-    g.velocity = s_.balloon_pass_speed * direction;
+    const double end = s_.balloon_pass_through;
+    const double along = std::min(-s_.balloon_standoff + s_.balloon_pass_speed * std::max(in.state_time_s, 0.0), end);
+    g.position = balloon + along * direction;
+    g.position.z() = balloon_pass_z(balloon);
+    g.velocity = along < end ? Eigen::Vector3d(s_.balloon_pass_speed * direction) : Eigen::Vector3d::Zero();
+    g.velocity.z() = 0;
     g.yaw = std::atan2(direction.y(), direction.x());
     g.max_speed = s_.balloon_pass_speed + 0.5;
     g.max_accel = 3.0;
-    g.stiffness = 1.0;
+    g.stiffness = 1.5;
     g.control = ControlProfile::Normal;
     return g;
   }

@@ -307,6 +307,7 @@ class MissionRunner {
     search_clock_ = 0;
     plan_ = CatchPlan{};
     balloon_idx_ = -1;
+    balloon_clock_ = 0;
     finished_ = false;
     ready_ = true;
     fsm_.dispatch(Event::START_MISSION, ctx_);
@@ -511,11 +512,19 @@ class MissionRunner {
         fr.ball = true;
         if (ball_.update(f.stamp, rb.position, rb.covariance)) ++result_.detections_used;
       }
+      // balloon: gated around the estimate (a false positive must not drag it); a stale estimate
+      // is replaced while searching; frozen during the pass (the stand-off view, almost level,
+      // ranges z best; close up the box is clipped)
       if (best_balloon != nullptr && rl.ranged) {
-        fr.balloon = true;
-        balloon_est_ = balloon_ok_ ? Eigen::Vector3d(0.7 * balloon_est_ + 0.3 * rl.position) : rl.position;
-        balloon_ok_ = true;
-        balloon_seen_s_ = t;
+        const double gate = ms_.guidance.balloon_gate + 0.25 * (rl.position - cam).norm();
+        const bool stale = fsm_.state() == State::SEARCH_BALLOONS && t - balloon_seen_s_ > 0.5;
+        if (!balloon_ok_ || stale || cost_balloon <= gate) {
+          fr.balloon = true;
+          if (fsm_.state() != State::BURST_BALLOON)
+            balloon_est_ = balloon_ok_ && !stale ? Eigen::Vector3d(0.7 * balloon_est_ + 0.3 * rl.position) : rl.position;
+          balloon_ok_ = true;
+          balloon_seen_s_ = t;
+        }
       }
       const EventBatch b = events_.push(fr);
       for (int i = 0; i < b.count; ++i) {
@@ -630,7 +639,7 @@ class MissionRunner {
     if (s == State::SEARCH_BALLOONS && ctx_.balloons_left <= 0) dispatch(Event::ALL_BALLOONS_DONE);
     if (s == State::APPROACH_BALLOON) {
       const Goal g = guidance_->approach_balloon(guidance_input(t), balloon_est_);
-      if ((g.position - own_p_).norm() < 0.6 && own_v_.norm() < 1.0) dispatch(Event::APPROACH_DONE);
+      if ((g.position - own_p_).norm() < 0.3 && own_v_.norm() < 0.6) dispatch(Event::APPROACH_DONE);
       else if (in_state > 40.0) dispatch(Event::BALLOON_LOST);
     }
     if (s == State::BURST_BALLOON && in_state > 2.0 * ms_.guidance.balloon_standoff / ms_.guidance.balloon_pass_speed + 2.0)
@@ -672,7 +681,7 @@ class MissionRunner {
       case State::FOLLOW_SHORT_RANGE: g = guidance_->follow_short_range(in); break;
       case State::CATCH_BALL: g = guidance_->strategy().goal(in, guidance_->settings(), plan_); break;
       case State::DELIVER: g = guidance_->deliver(in, zone); break;
-      case State::SEARCH_BALLOONS: g = guidance_->search_balloons(in, arena_, t - state_entry_s_); break;
+      case State::SEARCH_BALLOONS: g = guidance_->search_balloons(in, arena_, balloon_clock_); break;
       case State::APPROACH_BALLOON: g = guidance_->approach_balloon(in, balloon_est_); break;
       case State::BURST_BALLOON: g = guidance_->burst_balloon(in, balloon_est_, burst_dir_); break;
       case State::LAND: g = guidance_->land(in, world_.ball_caught() ? zone : pad); break;
@@ -693,6 +702,7 @@ class MissionRunner {
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;
     if (s == State::SEARCH) search_clock_ += replan_every_ * dt_;
+    if (s == State::SEARCH_BALLOONS) balloon_clock_ += replan_every_ * dt_;
   }
 
   void control(double t) {
@@ -869,6 +879,7 @@ class MissionRunner {
   bool balloon_ok_ = false;
   double balloon_seen_s_ = -1e9;
   int balloon_idx_ = -1;
+  double balloon_clock_ = 0;  ///< time spent in SEARCH_BALLOONS (the sweep resumes)
   Eigen::Vector3d last_ref_ = Eigen::Vector3d::Zero();
   double last_solve_us_ = 0;
   double dt_ = 0.01;
