@@ -59,7 +59,7 @@ TEST(MissionClosedLoop, CatchesTheBallAt8mpsCalm) {
 }
 
 // The balloon sub-mission: balloons popped by passes over the pole tops, never touching a pole.
-// Two consecutive seeds (seeds 1-8 all pop 3 or more with no pole contact, see docs/mission.md).
+// Two consecutive seeds (seeds 1-20 pop 2 to 6 with no pole contact, see docs/mission.md).
 TEST(MissionClosedLoop, BalloonsArePopped) {
   for (const std::uint64_t seed : {kSeedBalloons, kSeedBalloons + 1}) {
     SCOPED_TRACE(testing::Message() << "seed " << seed);

@@ -686,6 +686,10 @@ class MissionRunner {
       case State::BURST_BALLOON: g = guidance_->burst_balloon(in, balloon_est_, burst_dir_); break;
       case State::LAND: g = guidance_->land(in, world_.ball_caught() ? zone : pad); break;
     }
+    // after balloons, LAND transits to the spot at the balloon cruise altitude, above every pole
+    // (land() keeps max(z, 3 m), lower than a 4 m pole top; it descends only over the spot)
+    if (s == State::LAND && ctx_.task != Task::Ball && (g.position - in.position).head<2>().norm() >= 1.0)
+      g.position.z() = std::max(g.position.z(), ms_.guidance.balloon_cruise_altitude);
     // keep the goal and the reference inside the geofence (margin for the hull and tracking)
     const double m = sc_.arena.geofence_margin + ms_.geofence_margin;
     g.box_min = Eigen::Vector3d(m, m, s == State::LAND ? -1.0 : ms_.guidance.min_altitude);
