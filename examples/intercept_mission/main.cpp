@@ -209,6 +209,7 @@ nlohmann::json trial_json(const TrialResult& r) {
   j["attempts"] = r.attempts;
   j["min_target_clearance_m"] = r.min_target_clearance;
   j["collisions"] = r.collisions;
+  j["pole_collisions"] = r.pole_collisions;
   j["tether_contacts"] = r.tether_contacts;
   j["geofence_violations"] = r.geofence_violations;
   j["peak_speed_mps"] = r.peak_speed;
@@ -386,6 +387,7 @@ void print_summary(const TrialResult& r, const sim::Scenario& sc, const char* st
                 a.vertical, a.est_along, a.est_cross, a.est_vertical, a.relative_speed);
   std::printf("  min distance to target : %.2f m (hull to body; <0 is a collision), collisions %d, tether contacts %d\n",
               r.min_target_clearance, r.collisions, r.tether_contacts);
+  std::printf("  pole collisions        : %d\n", r.pole_collisions);
   std::printf("  geofence violations    : %d\n", r.geofence_violations);
   std::printf("  peak speed             : %.1f m/s\n", r.peak_speed);
   std::printf("  balloons popped        : %d of %d\n", r.balloons_popped, r.balloons_total);
@@ -503,7 +505,7 @@ int main(int argc, char** argv) {
   for (auto& t : pool) t.join();
   if (!o.json && !o.quiet) std::fprintf(stderr, "\n");
   const double wall_s = wall.elapsed_s();
-  int caught = 0, attempts = 0, collisions = 0, violations = 0, popped = 0, ended = 0, tether = 0;
+  int caught = 0, attempts = 0, collisions = 0, violations = 0, popped = 0, ended = 0, tether = 0, poles = 0;
   double sim_total = 0;
   std::vector<double> ttc, miss, vrel;
   std::vector<double> miss_abs[3], est_abs[3], trk_abs[3];
@@ -511,6 +513,7 @@ int main(int argc, char** argv) {
     caught += r.caught;
     attempts += r.attempts;
     collisions += r.collisions;
+    poles += r.pole_collisions;
     violations += r.geofence_violations;
     popped += r.balloons_popped;
     tether += r.tether_contacts;
@@ -565,6 +568,7 @@ int main(int argc, char** argv) {
     j["miss_median_abs_tracking_error_along_cross_vertical_m"] = {q(trk_abs[0], 0.5), q(trk_abs[1], 0.5), q(trk_abs[2], 0.5)};
     j["end_at_catch"] = o.end_at_catch;
     j["collisions"] = collisions;
+    j["pole_collisions"] = poles;
     j["tether_contacts"] = tether;
     j["geofence_violations"] = violations;
     j["balloons_popped"] = popped;
@@ -602,8 +606,8 @@ int main(int argc, char** argv) {
                 quantile(miss_abs[0], 0.5), quantile(miss_abs[1], 0.5), quantile(miss_abs[2], 0.5),
                 quantile(est_abs[0], 0.5), quantile(est_abs[1], 0.5), quantile(est_abs[2], 0.5),
                 quantile(trk_abs[0], 0.5), quantile(trk_abs[1], 0.5), quantile(trk_abs[2], 0.5));
-    std::printf("  collisions %d, geofence violations %d, tether contacts %d, balloons popped %d, trials ended early %d\n",
-                collisions, violations, tether, popped, ended);
+    std::printf("  collisions %d, pole collisions %d, geofence violations %d, tether contacts %d, balloons popped %d, trials ended early %d\n",
+                collisions, poles, violations, tether, popped, ended);
     std::printf("  real-time factor %.1fx over %d jobs (%.1f s wall)\n", rtf, o.jobs, wall_s);
   }
   if (!o.out.empty()) {

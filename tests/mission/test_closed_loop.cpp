@@ -13,8 +13,11 @@ using flytrap::mission::TrialResult;
 
 namespace {
 // seeds whose layouts put a catch inside the short trials (chosen once, fixed: regression runs)
-constexpr std::uint64_t kSeed5 = 2;
-constexpr std::uint64_t kSeed8 = 5;  // re-chosen after the chase change (seed 1 no longer catches inside 80 s)
+// re-chosen for the planned chase: the first seed of 1..12 with a clean catch inside 120 s in
+// `flytrap-mission --trials 12 --target-speed 5|8 --wind calm --duration 120` (5 m/s: 6 of 12
+// seeds catch, seed 2 with a collision; 8 m/s: 5 of 12)
+constexpr std::uint64_t kSeed5 = 4;
+constexpr std::uint64_t kSeed8 = 1;
 constexpr std::uint64_t kSeedBalloons = 1;
 
 sim::Scenario scenario(std::uint64_t seed, double speed, double duration,

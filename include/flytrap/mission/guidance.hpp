@@ -121,6 +121,10 @@ struct GuidanceSettings {
   // 100 trials); with these it is 0.1 m and none (docs/results.md).
   double ref_accel_fast = 5.0;
   double ref_accel_catch = 5.5;
+  /// The intercept flies its own planned trajectory, kept feasible by its planner's limits: capped
+  /// at 5.5 the reference lagged its plan in the last metres (22/100 trials at 8 m/s light wind
+  /// instead of 29/100 with 10), so it keeps the earlier cap.
+  double ref_accel_intercept = 10.0;
 };
 
 /// The inputs every guidance rule reads.

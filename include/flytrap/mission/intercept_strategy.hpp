@@ -107,7 +107,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
     }
     Goal g;
     g.control = ControlProfile::Aggressive;
-    g.max_accel = s.ref_accel_catch;
+    g.max_accel = s.ref_accel_intercept;
     g.stiffness = s_.stiffness;
     if (!update(in)) {  // no plan: hold the follow pose
       g = follow_short_goal(in, s);

@@ -61,7 +61,6 @@ struct MissionSettings {
   double geofence_margin = 2.0;       ///< the reference keeps this far inside the geofence [m]
   double target_keepout = 1.0;        ///< horizontal margin around the target's body [m]
   double target_keepout_below = 1.3;  ///< ... inside which the CoM stays this far below it [m]
-  double catch_max_climb = 0.3;       ///< CATCH_BALL: cage centre at most this far above the ball estimate [m]
   GuidanceSettings guidance;
   SearchSettings search;
   EventSettings events;
@@ -161,6 +160,7 @@ struct TrialResult {
   std::vector<AttemptRecord> attempt_log;
   double min_target_clearance = 1e9;  ///< min hull - target body gap [m] (< 0: collision)
   int collisions = 0;
+  int pole_collisions = 0;          ///< hull against a balloon pole
   int tether_contacts = 0;
   int geofence_violations = 0;
   int hard_landings = 0;
@@ -734,11 +734,6 @@ class MissionRunner {
       if ((in.target.position - own_p_).head<2>().norm() < near + 1.0)
         g.box_max.z() = std::min(g.box_max.z(), in.target.position.z() - ms_.target_keepout_below);
     }
-    // catching: the cage never climbs more than catch_max_climb above the ball's estimate (the
-    // target's body hangs a tether length above it; its own estimate may be stale up there)
-    if (s == State::CATCH_BALL && in.ball.valid)
-      g.box_max.z() = std::min(g.box_max.z(), std::max(in.ball.position.z() - ms_.guidance.gripper_height +
-                                                           ms_.catch_max_climb, g.box_min.z()));
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;
     if (s == State::SEARCH) search_clock_ += replan_every_ * dt_;
@@ -867,6 +862,7 @@ class MissionRunner {
     result_.attempts = ctx_.attempts;
     result_.misses = ctx_.misses;
     result_.collisions = st.target_collisions;
+    result_.pole_collisions = st.pole_collisions;
     result_.tether_contacts = st.tether_contacts;
     result_.geofence_violations = st.geofence_violations;
     result_.capture_rejections = st.capture_rejections;
