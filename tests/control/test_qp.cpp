@@ -1,12 +1,14 @@
 // Oracle: the Riccati / primal-dual active-set QP of one Gauss-Newton iteration against a dense
 // KKT solve of the same QP, with and without active input bounds, with and without the input-rate
 // penalty (whose terms the dense oracle assembles itself from the OCP: coupling blocks between
-// du_k and du_{k-1}); QP KKT residuals asserted.
+// du_k and du_{k-1}); QP KKT residuals asserted. The oracle (tests/control/dense_qp_oracle.hpp) is
+// shared with the soft-bound test.
 #include <gtest/gtest.h>
 
 #include <Eigen/Dense>
 #include <random>
 
+#include "dense_qp_oracle.hpp"
 #include "flytrap/control/rti_solver.hpp"
 
 namespace {
@@ -14,78 +16,9 @@ namespace {
 using flytrap::nmpc::NodeReference;
 using flytrap::nmpc::RtiSolver;
 using flytrap::nmpc::TrackingOcp;
-constexpr int NX = 9, NU = 3;
-
-struct DenseQp {
-  Eigen::VectorXd z, y;  // primal [dx_0..N, du_0..N-1], multipliers of the equalities
-};
-
-// Dense KKT solve of the solver's QP with its final active set imposed as equalities.
-DenseQp dense_solve(const RtiSolver& s, const TrackingOcp& ocp, const Eigen::Matrix<double, 9, 1>& d0,
-                    int* n_fixed) {
-  const int N = s.horizon();
-  const int nxz = NX * (N + 1), nz = nxz + NU * N;
-  int nf = 0;
-  for (int k = 0; k < N; ++k)
-    for (int j = 0; j < NU; ++j) nf += s.qp_stage(k).active[j] != 0;
-  *n_fixed = nf;
-  const int ne = NX * (N + 1) + nf;
-  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(nz, nz), E = Eigen::MatrixXd::Zero(ne, nz);
-  Eigen::VectorXd g = Eigen::VectorXd::Zero(nz), e = Eigen::VectorXd::Zero(ne);
-  auto xi = [&](int k) { return NX * k; };
-  auto ui = [&](int k) { return nxz + NU * k; };
-  for (int k = 0; k < N; ++k) {
-    const auto& st = s.qp_stage(k);
-    H.block(xi(k), xi(k), NX, NX) = st.Q;
-    H.block(ui(k), ui(k), NU, NU) = st.R;
-    H.block(ui(k), xi(k), NU, NX) = st.S;
-    H.block(xi(k), ui(k), NX, NU) = st.S.transpose();
-    g.segment(xi(k), NX) = st.q;
-    g.segment(ui(k), NU) = st.r;
-  }
-  // input-rate penalty 1/2 ||u_k + du_k - u_{k-1} - du_{k-1}||^2_Rd, u_{-1} = ocp.u_prev (du_{-1} = 0)
-  const Eigen::Matrix3d Rd = ocp.rate_weight.asDiagonal();
-  for (int k = 0; k < N; ++k) {
-    const Eigen::Vector3d d = s.input(k) - (k == 0 ? ocp.u_prev : s.input(k - 1));
-    H.block(ui(k), ui(k), NU, NU) += Rd;
-    g.segment(ui(k), NU) += Rd * d;
-    if (k > 0) {
-      H.block(ui(k - 1), ui(k - 1), NU, NU) += Rd;
-      H.block(ui(k), ui(k - 1), NU, NU) -= Rd;
-      H.block(ui(k - 1), ui(k), NU, NU) -= Rd;
-      g.segment(ui(k - 1), NU) -= Rd * d;
-    }
-  }
-  H.block(xi(N), xi(N), NX, NX) = s.qp_terminal().Q;
-  g.segment(xi(N), NX) = s.qp_terminal().q;
-  E.block(0, 0, NX, NX).setIdentity();
-  e.head(NX) = d0;
-  for (int k = 0; k < N; ++k) {
-    const auto& st = s.qp_stage(k);
-    const int r = NX * (k + 1);
-    E.block(r, xi(k + 1), NX, NX).setIdentity();
-    E.block(r, xi(k), NX, NX) = -st.A;
-    E.block(r, ui(k), NX, NU) = -st.B;
-    e.segment(r, NX) = st.c;
-  }
-  int r = NX * (N + 1);
-  for (int k = 0; k < N; ++k)
-    for (int j = 0; j < NU; ++j)
-      if (s.qp_stage(k).active[j] != 0) {
-        E(r, ui(k) + j) = 1.0;
-        e(r) = s.qp_stage(k).w(j);
-        ++r;
-      }
-  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(nz + ne, nz + ne);
-  K.topLeftCorner(nz, nz) = H;
-  K.topRightCorner(nz, ne) = E.transpose();
-  K.bottomLeftCorner(ne, nz) = E;
-  Eigen::VectorXd rhs(nz + ne);
-  rhs << -g, e;
-  const Eigen::VectorXd sol = K.fullPivLu().solve(rhs);
-  EXPECT_LT((K * sol - rhs).cwiseAbs().maxCoeff(), 1e-8);
-  return {sol.head(nz), sol.tail(ne)};
-}
+using flytrap::test::dense_qp_solve;
+using flytrap::test::DenseQpSolution;
+constexpr int NU = 3;
 
 struct Case {
   double tilt_deg;
@@ -134,19 +67,12 @@ TEST_P(RiccatiVsDense, SameSolutionAndKktHolds) {
     ASSERT_TRUE(solver.prepare());
     RtiSolver::State d0 = pert * 0.1 * RtiSolver::State::NullaryExpr([&] { return n01(rng); });
     ASSERT_EQ(solver.solve_qp(d0), flytrap::Status::Converged);
-    int nf = 0;
-    const DenseQp dq = dense_solve(solver, ocp, d0, &nf);
-    if (c.expect_active) EXPECT_GT(nf, 0);
-    else EXPECT_EQ(nf, 0);
-    const int N = 12, nxz = NX * (N + 1);
-    double err = 0.0, scale = 1.0;
-    for (int k = 0; k < N; ++k) {
-      err = std::max(err, (solver.qp_stage(k).dx - dq.z.segment(NX * k, NX)).cwiseAbs().maxCoeff());
-      err = std::max(err, (solver.qp_stage(k).du - dq.z.segment(nxz + NU * k, NU)).cwiseAbs().maxCoeff());
-      scale = std::max(scale, solver.qp_stage(k).du.cwiseAbs().maxCoeff());
-    }
-    err = std::max(err, (solver.qp_terminal().dx - dq.z.segment(NX * N, NX)).cwiseAbs().maxCoeff());
-    EXPECT_LT(err / scale, 1e-9) << "trial " << trial;
+    const DenseQpSolution dq = dense_qp_solve(solver, ocp, d0);
+    if (c.expect_active) EXPECT_GT(dq.fixed_inputs, 0);
+    else EXPECT_EQ(dq.fixed_inputs, 0);
+    EXPECT_EQ(dq.kinks + dq.outside, 0);  // no soft bounds here: the QP is the box QP alone
+    const int N = 12;
+    EXPECT_LT(flytrap::test::relative_primal_error(solver, dq), 1e-9) << "trial " << trial;
     // Optimality certificate of the box QP (convex): stationarity with the Riccati costates and
     // bound multipliers, primal feasibility of the box, signs of the multipliers.
     double stat = 0.0, primal = 0.0, sign = 0.0;

@@ -1,6 +1,7 @@
 // Soft state bounds (exact L1 penalties) in RtiSolver:
 // - the QP of one iteration (input box + soft regimes: outside = linear term, kink = equality on
-//   the state) equals a dense KKT solve of the same QP (1e-9), with the kink multipliers;
+//   the state) equals a dense KKT solve of the same QP (1e-9), with the kink multipliers
+//   (oracle: tests/control/dense_qp_oracle.hpp, shared with the QP test);
 // - exactness of the L1 penalty on a small case: with rho above the multiplier the bound holds
 //   exactly and the solution does not depend on rho; with rho below it the bound is violated and
 //   the multiplier saturates at rho;
@@ -12,6 +13,7 @@
 #include <limits>
 #include <random>
 
+#include "dense_qp_oracle.hpp"
 #include "flytrap/control/rti_solver.hpp"
 
 namespace {
@@ -21,100 +23,12 @@ using flytrap::nmpc::NodeReference;
 using flytrap::nmpc::RtiSettings;
 using flytrap::nmpc::RtiSolver;
 using flytrap::nmpc::TrackingOcp;
+using flytrap::test::dense_qp_solve;
+using flytrap::test::DenseQpSolution;
 using State = RtiSolver::State;
 using Input = RtiSolver::Input;
 constexpr int NX = 9, NU = 3;
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-// Dense KKT of the QP the solver solved, with its final input active set and soft regimes:
-// outside regimes add their slope (+-rho) to the gradient, kinks are equalities on dx_k,i.
-// Returns the primal [dx_0..N, du_0..N-1] and the multipliers of the kink rows (in order k, i).
-struct DenseSoft {
-  Eigen::VectorXd z, kink_mu;
-  int kinks = 0, outside = 0;
-};
-
-DenseSoft dense_soft_solve(const RtiSolver& s, const TrackingOcp& ocp, const State& d0) {
-  const int N = s.horizon();
-  const int nxz = NX * (N + 1), nz = nxz + NU * N;
-  int nf = 0, nk = 0, nout = 0;
-  for (int k = 0; k < N; ++k)
-    for (int j = 0; j < NU; ++j) nf += s.qp_stage(k).active[j] != 0;
-  for (int k = 1; k <= N; ++k)
-    for (int i = 0; i < NX; ++i) {
-      nk += std::abs(s.soft_regime(k, i)) == 1;
-      nout += std::abs(s.soft_regime(k, i)) == 2;
-    }
-  const int ne = NX * (N + 1) + nf + nk;
-  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(nz, nz), E = Eigen::MatrixXd::Zero(ne, nz);
-  Eigen::VectorXd g = Eigen::VectorXd::Zero(nz), e = Eigen::VectorXd::Zero(ne);
-  auto xi = [&](int k) { return NX * k; };
-  auto ui = [&](int k) { return nxz + NU * k; };
-  for (int k = 0; k < N; ++k) {
-    const auto& st = s.qp_stage(k);
-    H.block(xi(k), xi(k), NX, NX) = st.Q;
-    H.block(ui(k), ui(k), NU, NU) = st.R;
-    H.block(ui(k), xi(k), NU, NX) = st.S;
-    H.block(xi(k), ui(k), NX, NU) = st.S.transpose();
-    g.segment(xi(k), NX) = st.q;
-    g.segment(ui(k), NU) = st.r;
-  }
-  // input-rate penalty 1/2 ||u_k + du_k - u_{k-1} - du_{k-1}||^2_Rd, u_{-1} = ocp.u_prev (du_{-1} = 0)
-  const Eigen::Matrix3d Rd = ocp.rate_weight.asDiagonal();
-  for (int k = 0; k < N; ++k) {
-    const Eigen::Vector3d d = s.input(k) - (k == 0 ? ocp.u_prev : s.input(k - 1));
-    H.block(ui(k), ui(k), NU, NU) += Rd;
-    g.segment(ui(k), NU) += Rd * d;
-    if (k > 0) {
-      H.block(ui(k - 1), ui(k - 1), NU, NU) += Rd;
-      H.block(ui(k), ui(k - 1), NU, NU) -= Rd;
-      H.block(ui(k - 1), ui(k), NU, NU) -= Rd;
-      g.segment(ui(k - 1), NU) -= Rd * d;
-    }
-  }
-  H.block(xi(N), xi(N), NX, NX) = s.qp_terminal().Q;
-  g.segment(xi(N), NX) = s.qp_terminal().q;
-  for (int k = 1; k <= N; ++k)
-    for (int i = 0; i < NX; ++i) {
-      const int r = s.soft_regime(k, i);
-      if (r == 2) g(xi(k) + i) += ocp.soft_weight(i);
-      if (r == -2) g(xi(k) + i) -= ocp.soft_weight(i);
-    }
-  E.block(0, 0, NX, NX).setIdentity();
-  e.head(NX) = d0;
-  for (int k = 0; k < N; ++k) {
-    const auto& st = s.qp_stage(k);
-    const int r = NX * (k + 1);
-    E.block(r, xi(k + 1), NX, NX).setIdentity();
-    E.block(r, xi(k), NX, NX) = -st.A;
-    E.block(r, ui(k), NX, NU) = -st.B;
-    e.segment(r, NX) = st.c;
-  }
-  int r = NX * (N + 1);
-  for (int k = 0; k < N; ++k)
-    for (int j = 0; j < NU; ++j)
-      if (s.qp_stage(k).active[j] != 0) {
-        E(r, ui(k) + j) = 1.0;
-        e(r++) = s.qp_stage(k).w(j);
-      }
-  const int r_kink = r;
-  for (int k = 1; k <= N; ++k)
-    for (int i = 0; i < NX; ++i) {
-      const int reg = s.soft_regime(k, i);
-      if (std::abs(reg) != 1) continue;
-      E(r, xi(k) + i) = 1.0;
-      e(r++) = (reg > 0 ? ocp.soft_upper(i) : ocp.soft_lower(i)) - s.state(k)(i);
-    }
-  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(nz + ne, nz + ne);
-  K.topLeftCorner(nz, nz) = H;
-  K.topRightCorner(nz, ne) = E.transpose();
-  K.bottomLeftCorner(ne, nz) = E;
-  Eigen::VectorXd rhs(nz + ne);
-  rhs << -g, e;
-  const Eigen::VectorXd sol = K.fullPivLu().solve(rhs);
-  EXPECT_LT((K * sol - rhs).cwiseAbs().maxCoeff(), 1e-8);
-  return {sol.head(nz), sol.segment(nz + r_kink, nk), nk, nout};
-}
 
 // (not NodeReference{p, {}, {}, 0.0}: `{}` default-constructs an Eigen vector, uninitialised)
 void set_step_reference(TrackingOcp& ocp, const Eigen::Vector3d& p) {
@@ -159,20 +73,13 @@ TEST(RtiSoftBounds, QpEqualsDenseKktWithKinksAndOutsideRegimes) {
     ASSERT_TRUE(solver.prepare());
     const State d0 = 0.01 * State::NullaryExpr([&] { return n01(rng); });
     ASSERT_EQ(solver.solve_qp(d0), Status::Converged);
-    const DenseSoft dq = dense_soft_solve(solver, ocp, d0);
+    const DenseQpSolution dq = dense_qp_solve(solver, ocp, d0);
     total_kinks += dq.kinks;
     total_out += dq.outside;
-    for (int k = 0; k < 12; ++k)
-      for (int j = 0; j < NU; ++j) total_fixed_inputs += solver.qp_stage(k).active[j] != 0;
-    const int N = 12, nxz = NX * (N + 1);
-    double err = 0.0, scale = 1.0;
-    for (int k = 0; k < N; ++k) {
-      err = std::max(err, (solver.qp_stage(k).dx - dq.z.segment(NX * k, NX)).cwiseAbs().maxCoeff());
-      err = std::max(err, (solver.qp_stage(k).du - dq.z.segment(nxz + NU * k, NU)).cwiseAbs().maxCoeff());
-      scale = std::max(scale, solver.qp_stage(k).du.cwiseAbs().maxCoeff());
-    }
-    err = std::max(err, (solver.qp_terminal().dx - dq.z.segment(NX * N, NX)).cwiseAbs().maxCoeff());
-    EXPECT_LT(err / scale, 1e-9);
+    total_fixed_inputs += dq.fixed_inputs;
+    const int N = 12;
+    EXPECT_LT(flytrap::test::relative_primal_error(solver, dq), 1e-9);
+    const Eigen::VectorXd kink_mu = dq.kink_mu();
     // kink multipliers equal the dense ones and lie in [0, rho] (upper) / [-rho, 0] (lower);
     // every regime is consistent with the new point
     int j = 0;
@@ -189,12 +96,12 @@ TEST(RtiSoftBounds, QpEqualsDenseKktWithKinksAndOutsideRegimes) {
           case -2: EXPECT_LE(xn, lo + tol); break;
           case 1:
             EXPECT_NEAR(xn, hi, 1e-10);
-            EXPECT_NEAR(qe(i), dq.kink_mu(j++), 1e-7 * (1.0 + rho));
+            EXPECT_NEAR(qe(i), kink_mu(j++), 1e-7 * (1.0 + rho));
             EXPECT_TRUE(qe(i) >= -tol * rho && qe(i) <= rho * (1 + tol));
             break;
           default:
             EXPECT_NEAR(xn, lo, 1e-10);
-            EXPECT_NEAR(qe(i), dq.kink_mu(j++), 1e-7 * (1.0 + rho));
+            EXPECT_NEAR(qe(i), kink_mu(j++), 1e-7 * (1.0 + rho));
             EXPECT_TRUE(qe(i) <= tol * rho && qe(i) >= -rho * (1 + tol));
         }
       }
