@@ -195,6 +195,14 @@ double quantile(std::vector<double> v, double q) {
   return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
 }
 
+/// Why a missed attempt ended, for logs: the plan ran its course ("completed"), the ball estimate
+/// went stale ("stale"), the strategy found no plan ("no_plan"), or the FSM left CATCH_BALL for
+/// another reason ("left_state").
+const char* attempt_end(const mission::AttemptRecord& a) {
+  if (a.caught) return "caught";
+  return a.end == mission::PlanEnd::Running ? "left_state" : mission::to_string(a.end).data();
+}
+
 nlohmann::json trial_json(const TrialResult& r) {
   nlohmann::json j;
   j["seed"] = r.seed;
@@ -236,7 +244,8 @@ nlohmann::json trial_json(const TrialResult& r) {
                    {"max_target_accel_mps2", a.max_target_accel},
                    {"plan_error_along_cross_vertical_m", {a.plan_along, a.plan_cross, a.plan_vertical}},
                    {"reference_lag_along_cross_vertical_m", {a.lag_along, a.lag_cross, a.lag_vertical}},
-                   {"ended_stale", a.ended_stale}});
+                   {"ended_stale", a.ended_stale},
+                   {"end_reason", attempt_end(a)}});
   j["attempt_log"] = att;
   return j;
 }
@@ -381,10 +390,10 @@ void print_summary(const TrialResult& r, const sim::Scenario& sc, const char* st
     std::printf("  catch                  : at %.1f s, %.1f s after the first detection\n", r.catch_time_s, r.time_to_catch_s);
   std::printf("  attempts               : %d (%d missed)\n", r.attempts, r.misses);
   for (const auto& a : r.attempt_log)
-    std::printf("    %6.1f - %6.1f s  %-7s closest %.2f m (along %+.2f cross %+.2f vert %+.2f; estimate error %+.2f %+.2f %+.2f)"
+    std::printf("    %6.1f - %6.1f s  %-10s closest %.2f m (along %+.2f cross %+.2f vert %+.2f; estimate error %+.2f %+.2f %+.2f)"
                 " at %.2f m/s relative\n",
-                a.start_s, a.end_s, a.caught ? "caught" : "miss", a.caught ? 0.0 : a.min_ball_distance, a.along, a.cross,
-                a.vertical, a.est_along, a.est_cross, a.est_vertical, a.relative_speed);
+                a.start_s, a.end_s, a.caught ? "caught" : attempt_end(a), a.caught ? 0.0 : a.min_ball_distance, a.along,
+                a.cross, a.vertical, a.est_along, a.est_cross, a.est_vertical, a.relative_speed);
   std::printf("  min distance to target : %.2f m (hull to body; <0 is a collision), collisions %d, tether contacts %d\n",
               r.min_target_clearance, r.collisions, r.tether_contacts);
   std::printf("  pole collisions        : %d\n", r.pole_collisions);
@@ -508,7 +517,10 @@ int main(int argc, char** argv) {
   int caught = 0, attempts = 0, collisions = 0, violations = 0, popped = 0, ended = 0, tether = 0, poles = 0;
   double sim_total = 0;
   std::vector<double> ttc, miss, vrel;
-  std::vector<double> miss_abs[3], est_abs[3], trk_abs[3];
+  std::vector<double> miss_abs[3], est_abs[3], trk_abs[3], plan_abs[3], lag_abs[3];
+  // misses by the closest approach (the gross ones never came near the ball) and by why they ended
+  int miss_by_closest[4] = {0, 0, 0, 0};
+  nlohmann::json miss_by_end = {{"completed", 0}, {"stale", 0}, {"no_plan", 0}, {"left_state", 0}};
   for (const auto& r : results) {
     caught += r.caught;
     attempts += r.attempts;
@@ -533,6 +545,17 @@ int main(int argc, char** argv) {
       trk_abs[0].push_back(std::abs(a.track_along));
       trk_abs[1].push_back(std::abs(a.track_cross));
       trk_abs[2].push_back(std::abs(a.track_vertical));
+      if (std::isfinite(a.plan_along)) {
+        plan_abs[0].push_back(std::abs(a.plan_along));
+        plan_abs[1].push_back(std::abs(a.plan_cross));
+        plan_abs[2].push_back(std::abs(a.plan_vertical));
+        lag_abs[0].push_back(std::abs(a.lag_along));
+        lag_abs[1].push_back(std::abs(a.lag_cross));
+        lag_abs[2].push_back(std::abs(a.lag_vertical));
+      }
+      const double d = a.min_ball_distance;
+      ++miss_by_closest[d < 0.3 ? 0 : d < 0.6 ? 1 : d < 2.0 ? 2 : 3];
+      miss_by_end[attempt_end(a)] = miss_by_end[attempt_end(a)].get<int>() + 1;
     }
     if (r.caught && r.capture_relative_speed >= 0) vrel.push_back(r.capture_relative_speed);
     if (r.caught && r.time_to_catch_s >= 0) ttc.push_back(r.time_to_catch_s);
@@ -566,6 +589,11 @@ int main(int argc, char** argv) {
     j["miss_median_abs_along_cross_vertical_m"] = {q(miss_abs[0], 0.5), q(miss_abs[1], 0.5), q(miss_abs[2], 0.5)};
     j["miss_median_abs_estimate_error_along_cross_vertical_m"] = {q(est_abs[0], 0.5), q(est_abs[1], 0.5), q(est_abs[2], 0.5)};
     j["miss_median_abs_tracking_error_along_cross_vertical_m"] = {q(trk_abs[0], 0.5), q(trk_abs[1], 0.5), q(trk_abs[2], 0.5)};
+    j["miss_median_abs_plan_error_along_cross_vertical_m"] = {q(plan_abs[0], 0.5), q(plan_abs[1], 0.5), q(plan_abs[2], 0.5)};
+    j["miss_median_abs_reference_lag_along_cross_vertical_m"] = {q(lag_abs[0], 0.5), q(lag_abs[1], 0.5), q(lag_abs[2], 0.5)};
+    j["missed_attempts_by_closest_m"] = {{"under_0.3", miss_by_closest[0]}, {"0.3_to_0.6", miss_by_closest[1]},
+                                         {"0.6_to_2", miss_by_closest[2]}, {"over_2", miss_by_closest[3]}};
+    j["missed_attempts_by_end"] = miss_by_end;
     j["end_at_catch"] = o.end_at_catch;
     j["collisions"] = collisions;
     j["pole_collisions"] = poles;

@@ -303,6 +303,29 @@ TEST(ReferenceTest, TracksAConstantVelocityGoalWithoutLag) {
   EXPECT_NEAR(r.sample(t + 1.0).p.x(), 5 * (t + 1) - 10, 1e-2);
 }
 
+TEST(GuidanceTest, ReferenceCapsAreWithinTheTiltLimit) {
+  // The reference's acceleration caps must be what the vehicle can fly: level, the M210 class
+  // interceptor reaches g tan(max tilt) minus its drag deceleration at that speed. With caps
+  // above it the reference runs away from the vehicle (docs/results.md: 2-6 m tracking error in
+  // the follow turns and 45 geofence violations in 100 trials with the earlier caps 8 / 10).
+  const flytrap::sim::InterceptorConfig v;
+  const GuidanceSettings gs;
+  auto reach = [&](double speed) {
+    const double drag = (v.drag_linear + v.drag_quadratic * speed) * speed / v.mass;
+    return 9.81 * std::tan(v.max_tilt_deg * M_PI / 180.0) - drag;
+  };
+  EXPECT_LE(gs.ref_accel_fast, reach(10.0));  // following, up to the target's 8 m/s + closing
+  EXPECT_LE(gs.ref_accel_catch, reach(8.0));  // catching, at the ball's speed
+  EXPECT_LE(gs.ref_accel_search, reach(gs.v_max));
+  GuidanceInput in;
+  in.target.valid = in.ball.valid = true;
+  in.target.velocity = in.ball.velocity = Eigen::Vector3d(8, 0, 0);
+  in.target.position = Eigen::Vector3d(50, 20, 10);
+  in.ball.position = in.target.position - Eigen::Vector3d(0, 0, gs.tether_length);
+  in.position = in.ball.position - Eigen::Vector3d(5, 0, 2);
+  EXPECT_EQ(follow_short_goal(in, gs).max_accel, gs.ref_accel_fast);
+}
+
 // ---- the chase (ChaseStrategy): a planned approach relative to the ball ---------------------
 TEST(CatchPlanTest, QuinticMeetsItsBoundaryConditions) {
   const Eigen::Vector3d p0(-4, 0.3, -1.2), v0(0.5, -0.2, 0.1), a0(0.2, 0, -0.3);
@@ -327,9 +350,10 @@ TEST(CatchPlanTest, QuinticMeetsItsBoundaryConditions) {
     EXPECT_LT(((pp - pm) / 2e-5 - v).norm(), 1e-8);
     EXPECT_LT(((vp - vm) / 2e-5 - a).norm(), 1e-7);
   }
-  // after T: straight on at the final velocity
+  // outside [0, T] it is clamped (pass_offset continues it after T)
   eval_quintic(c, T, T + 0.5, p, v, a);
-  EXPECT_LT((p - (p1 + 0.5 * v1)).norm(), 1e-12);
+  EXPECT_LT((p - p1).norm(), 1e-12);
+  EXPECT_LT((v - v1).norm(), 1e-12);
 }
 
 namespace {
@@ -362,7 +386,7 @@ TEST(GuidanceTest, ChaseStartsAtTheVehicleAndEntersDiagonallyFromBehindBelow) {
   const Goal g0 = chase.goal(in, gs, plan);
   EXPECT_LT((g0.position - in.position).norm(), 1e-9);
   EXPECT_LT((g0.velocity - in.velocity).norm(), 1e-9);
-  EXPECT_FALSE(chase.finished(in, gs, plan));
+  EXPECT_EQ(chase.finished(in, gs, plan), PlanEnd::Running);
   // the plan does not depend on where the vehicle is later (no feedback through the guidance)
   GuidanceInput mid = straight_ball_input(gs, 0.5 * plan.duration);
   mid.position = in.position;  // a vehicle that did not move at all
@@ -384,8 +408,11 @@ TEST(GuidanceTest, ChaseStartsAtTheVehicleAndEntersDiagonallyFromBehindBelow) {
   const GuidanceInput after = straight_ball_input(gs, plan.duration + gs.catch_pass_time);
   const Goal ga = chase.goal(after, gs, plan);
   EXPECT_LT(ga.velocity.z() - after.ball.velocity.z(), 0.0);
-  EXPECT_FALSE(chase.finished(after, gs, plan));
-  EXPECT_TRUE(chase.finished(straight_ball_input(gs, plan.duration + gs.catch_pass_time + 0.02), gs, plan));
+  EXPECT_EQ(chase.finished(after, gs, plan), PlanEnd::Running);
+  EXPECT_EQ(chase.finished(straight_ball_input(gs, plan.duration + gs.catch_pass_time + 0.02), gs, plan),
+            PlanEnd::Completed);
+  // the chase's goals carry the catch acceleration cap (see ReferenceCapsAreWithinTheTiltLimit)
+  EXPECT_EQ(ga.max_accel, gs.ref_accel_catch);
 }
 
 TEST(GuidanceTest, ChasePreviewIsTheFutureGoal) {
@@ -418,7 +445,7 @@ TEST(GuidanceTest, ChasePreviewIsTheFutureGoal) {
   CatchPlan copy = plan;
   EXPECT_LT((gb.position - chase.goal(straight_ball_input(gs, 1.0), gs, copy).position).norm(), 1e-9);
   blind.time_s = 0.4 + gs.catch_max_stale + 0.05;
-  EXPECT_TRUE(chase.finished(blind, gs, plan));
+  EXPECT_EQ(chase.finished(blind, gs, plan), PlanEnd::Stale);
 }
 
 namespace {

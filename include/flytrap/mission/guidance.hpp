@@ -174,13 +174,29 @@ struct CatchPlan {
   double duration = 0.0;
   Eigen::Matrix<double, 3, 6> coeff = Eigen::Matrix<double, 3, 6>::Zero();
   Eigen::Vector3d entry_velocity = Eigen::Vector3d::Zero();  ///< offset rate at the entry (frame)
-  // preview context, refreshed by every goal() call
-  double now_s = 0.0;          ///< time of the last goal() call
-  double ball_age_s = 0.0;     ///< age of `last_ball` then
-  double gripper_height = 0.0;
-  double min_z = 0.0;
-  Eigen::Vector3d target_accel = Eigen::Vector3d::Zero();
+  /// What the goal's preview (a static function, Goal::preview) needs beyond the plan: the
+  /// inputs of the last goal() call.
+  struct Tick {
+    double now_s = 0.0;       ///< time of the last goal() call
+    double ball_age_s = 0.0;  ///< age of `last_ball` then
+    double gripper_height = 0.0;
+    double min_z = 0.0;       ///< floor of the CoM goal
+    Eigen::Vector3d target_accel = Eigen::Vector3d::Zero();  ///< feed-forward of the carrier
+  } tick;
 };
+
+/// Why a catch plan ended (CatchStrategy::finished): still running, ran its course (past the
+/// ball), lost the ball (no fresh estimate for `catch_max_stale`), or could not be planned.
+enum class PlanEnd : std::uint8_t { Running, Completed, Stale, NoPlan };
+constexpr std::string_view to_string(PlanEnd e) noexcept {
+  switch (e) {
+    case PlanEnd::Running: return "running";
+    case PlanEnd::Completed: return "completed";
+    case PlanEnd::Stale: return "stale";
+    case PlanEnd::NoPlan: return "no_plan";
+  }
+  return "unknown";
+}
 
 /// The ball's motion frame: columns along (horizontal velocity), cross (left), up.
 inline Eigen::Matrix3d ball_frame(const Eigen::Vector3d& along) {
@@ -209,17 +225,14 @@ inline Eigen::Matrix<double, 3, 6> quintic(const Eigen::Vector3d& p0, const Eige
   return c;
 }
 
-/// Position, velocity and acceleration of a quintic at tau (clamped to [0, T]; linear after T).
+/// Position, velocity and acceleration of a quintic at tau, clamped to [0, T] (what follows T
+/// is the caller's: see pass_offset).
 inline void eval_quintic(const Eigen::Matrix<double, 3, 6>& c, double T, double tau, Eigen::Vector3d& p,
                          Eigen::Vector3d& v, Eigen::Vector3d& a) {
   const double t = std::clamp(tau, 0.0, T);
   p = c.col(0) + t * (c.col(1) + t * (c.col(2) + t * (c.col(3) + t * (c.col(4) + t * c.col(5)))));
   v = c.col(1) + t * (2 * c.col(2) + t * (3 * c.col(3) + t * (4 * c.col(4) + t * 5 * c.col(5))));
   a = 2 * c.col(2) + t * (6 * c.col(3) + t * (12 * c.col(4) + t * 20 * c.col(5)));
-  if (tau > T) {
-    p += v * (tau - T);
-    a.setZero();
-  }
 }
 
 /// The planned chase's offset after the entry (tau > T): on along at the entry speed, the climb
@@ -250,14 +263,14 @@ constexpr std::string_view to_string(InterceptStrategy s) noexcept {
 }
 
 /// A catch strategy: begins a plan when CATCH_BALL is entered, gives the goal every tick, and
-/// says when the plan is over (so the runner raises CATCH_MISSED if no catch happened).
+/// says when and why the plan is over (so the runner raises CATCH_MISSED if no catch happened).
 class CatchStrategy {
  public:
   virtual ~CatchStrategy() = default;
   virtual void begin(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const = 0;
   virtual Goal goal(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const = 0;
-  [[nodiscard]] virtual bool finished(const GuidanceInput& in, const GuidanceSettings& s,
-                                      const CatchPlan& plan) const = 0;
+  [[nodiscard]] virtual PlanEnd finished(const GuidanceInput& in, const GuidanceSettings& s,
+                                         const CatchPlan& plan) const = 0;
   /// Whether an attempt may start now (the FSM guard `catch_feasible`).
   [[nodiscard]] virtual bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const = 0;
   /// Called at the guidance rate in every state (a strategy that learns from the track does so here).
@@ -334,11 +347,11 @@ class ChaseStrategy final : public CatchStrategy {
     const double tau_b = fresh ? 0.0 : in.time_s - plan.last_ball_time_s;
     const Eigen::Vector3d bv = ball.predict_velocity(tau_b, 0.3);
     plan.direction = horizontal_direction(bv, plan.direction);
-    plan.now_s = in.time_s;
-    plan.ball_age_s = tau_b;
-    plan.gripper_height = s.gripper_height;
-    plan.min_z = s.min_altitude + 1.0;
-    plan.target_accel = in.target.valid ? in.target.acceleration : Eigen::Vector3d::Zero();
+    plan.tick.now_s = in.time_s;
+    plan.tick.ball_age_s = tau_b;
+    plan.tick.gripper_height = s.gripper_height;
+    plan.tick.min_z = s.min_altitude + 1.0;
+    plan.tick.target_accel = in.target.valid ? in.target.acceleration : Eigen::Vector3d::Zero();
     Goal g;
     preview(&plan, 0.0, g.position, g.velocity, g.acceleration);
     g.preview = &ChaseStrategy::preview;
@@ -356,23 +369,25 @@ class ChaseStrategy final : public CatchStrategy {
   /// offset (in the ball's frame at that time), the carrier's acceleration as feed-forward.
   static bool preview(const void* ctx, double tau, Eigen::Vector3d& p, Eigen::Vector3d& v, Eigen::Vector3d& a) {
     const CatchPlan& plan = *static_cast<const CatchPlan*>(ctx);
+    const CatchPlan::Tick& k = plan.tick;
     const TrackEstimate& ball = plan.last_ball;
-    const Eigen::Vector3d bp = ball.predict(plan.ball_age_s + tau, 0.3);
-    const Eigen::Vector3d bv = ball.predict_velocity(plan.ball_age_s + tau, 0.3);
+    const Eigen::Vector3d bp = ball.predict(k.ball_age_s + tau, 0.3);
+    const Eigen::Vector3d bv = ball.predict_velocity(k.ball_age_s + tau, 0.3);
     const Eigen::Matrix3d F = ball_frame(horizontal_direction(bv, plan.direction));
     Eigen::Vector3d r, rv, ra;
-    pass_offset(plan.coeff, plan.duration, plan.now_s + tau - plan.start_time_s, 1.0, r, rv, ra);
-    p = bp + F * r - plan.gripper_height * Eigen::Vector3d::UnitZ();
-    p.z() = std::max(p.z(), plan.min_z);
+    pass_offset(plan.coeff, plan.duration, k.now_s + tau - plan.start_time_s, 1.0, r, rv, ra);
+    p = bp + F * r - k.gripper_height * Eigen::Vector3d::UnitZ();
+    p.z() = std::max(p.z(), k.min_z);
     v = bv + F * rv;
-    a = plan.target_accel + F * ra;
+    a = k.target_accel + F * ra;
     return true;
   }
 
-  [[nodiscard]] bool finished(const GuidanceInput& in, const GuidanceSettings& s,
-                              const CatchPlan& plan) const override {
-    const double t = in.time_s - plan.start_time_s;
-    return t > plan.duration + s.catch_pass_time || in.time_s - plan.last_ball_time_s > s.catch_max_stale;
+  [[nodiscard]] PlanEnd finished(const GuidanceInput& in, const GuidanceSettings& s,
+                                 const CatchPlan& plan) const override {
+    if (in.time_s - plan.start_time_s > plan.duration + s.catch_pass_time) return PlanEnd::Completed;
+    if (in.time_s - plan.last_ball_time_s > s.catch_max_stale) return PlanEnd::Stale;
+    return PlanEnd::Running;
   }
 
   [[nodiscard]] bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const override {

@@ -14,7 +14,8 @@
 //    correction: the low-passed difference between the measured ball (the camera's ball filter)
 //    and the learned prediction of it, so the last metres follow the measured ball rather than
 //    the model (the fit's phase error is ~0.2-0.3 m, more than the 0.17 m cage radius).
-//  - finished(): the intercept time has passed by `pass_time`, or no plan for `max_no_plan`.
+//  - finished(): Completed once the intercept time has passed by `pass_time`, NoPlan after
+//    `max_no_plan` without a plan.
 //
 // The strategy is owned by the runner and holds state (the learner, the guidance): the
 // CatchStrategy interface is const, so that state is `mutable` here (one strategy object per
@@ -133,13 +134,13 @@ class InterceptCatchStrategy final : public CatchStrategy {
     return g;
   }
 
-  [[nodiscard]] bool finished(const GuidanceInput& in, const GuidanceSettings& s,
-                              const CatchPlan& plan) const override {
+  [[nodiscard]] PlanEnd finished(const GuidanceInput& in, const GuidanceSettings& s,
+                                 const CatchPlan& plan) const override {
     (void)s;
-    (void)plan;
     if (ig_.phase() == InterceptGuidance::Phase::Tracking)
-      return in.time_s > ig_.plan().t_intercept + s_.pass_time;
-    return in.time_s - last_plan_s_ > s_.max_no_plan && in.time_s - plan.start_time_s > s_.max_no_plan;
+      return in.time_s > ig_.plan().t_intercept + s_.pass_time ? PlanEnd::Completed : PlanEnd::Running;
+    const bool no_plan = in.time_s - last_plan_s_ > s_.max_no_plan && in.time_s - plan.start_time_s > s_.max_no_plan;
+    return no_plan ? PlanEnd::NoPlan : PlanEnd::Running;
   }
 
   [[nodiscard]] bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const override {

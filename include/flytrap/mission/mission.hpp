@@ -139,7 +139,8 @@ struct AttemptRecord {
   /// reference minus the goal (the reference filter's lag), same frame [m].
   double plan_along = 0, plan_cross = 0, plan_vertical = 0;
   double lag_along = 0, lag_cross = 0, lag_vertical = 0;
-  bool ended_stale = false;  ///< missed because the ball estimate went stale
+  PlanEnd end = PlanEnd::Running;  ///< why the plan ended (Running: it caught, or the state was left)
+  bool ended_stale = false;  ///< missed because the ball estimate went stale (end == Stale)
 };
 
 struct TrialResult {
@@ -662,8 +663,10 @@ class MissionRunner {
         a.lag_vertical = le.z();
       }
       const GuidanceInput in = guidance_input(t);
-      if (guidance_->strategy().finished(in, guidance_->settings(), plan_)) {
-        a.ended_stale = t - plan_.last_ball_time_s > ms_.guidance.catch_max_stale;
+      const PlanEnd end = guidance_->strategy().finished(in, guidance_->settings(), plan_);
+      if (end != PlanEnd::Running) {
+        a.end = end;
+        a.ended_stale = end == PlanEnd::Stale;
         dispatch(Event::CATCH_MISSED);
       }
     }
