@@ -46,6 +46,7 @@ struct Options {
   std::string controller = "nmpc";
   double max_wall = 120.0;
   std::string strategy = "chase";
+  std::string ball_model = "point";
   bool end_at_catch = false;
 };
 
@@ -55,6 +56,7 @@ void usage(FILE* f) {
                "                       [--wind calm|light|moderate] [--duration S] [--task ball|balloons|both]\n"
                "                       [--trials N --jobs J] [--out DIR] [--json] [--controller nmpc|pid]\n"
                "                       [--max-wall S] [--quiet] [--strategy chase|intercept] [--end-at-catch]\n"
+               "                       [--ball-model point|pendulum]\n"
                "  --scenario FILE   scenario JSON (default: built-in defaults = examples/scenarios/default.json)\n"
                "  --seed N          seed of the (first) trial (default 1 or the scenario's)\n"
                "  --target-speed V  target speed for the whole trial [m/s] (default: the scenario's 8 then 5)\n"
@@ -68,6 +70,7 @@ void usage(FILE* f) {
                "  --controller C    nmpc (default) | pid (the cascaded PD adapter)\n"
                "  --max-wall S      end a trial that uses more wall time than this (default 120)\n"
                "  --strategy S      chase (default, the paper's) | intercept (predictive, on the learned figure eight)\n"
+               "  --ball-model M    ball estimate: point (default, constant acceleration) | pendulum (swings under the target)\n"
                "  --end-at-catch    end each trial at the catch (no delivery and landing; for campaigns)\n");
 }
 
@@ -148,6 +151,14 @@ bool parse(int argc, char** argv, Options& o, std::string& err) {
       o.controller = v;
       if (o.controller != "nmpc" && o.controller != "pid") {
         err = "--controller: '" + o.controller + "' is not nmpc or pid";
+        return false;
+      }
+    } else if (a == "--ball-model") {
+      const char* v = need("--ball-model");
+      if (v == nullptr) return false;
+      o.ball_model = v;
+      if (o.ball_model != "pendulum" && o.ball_model != "point") {
+        err = "--ball-model: '" + o.ball_model + "' is not pendulum or point";
         return false;
       }
     } else if (a == "--strategy") {
@@ -438,6 +449,7 @@ int main(int argc, char** argv) {
   ms.controller = o.controller == "pid" ? mission::ControllerKind::Pid : mission::ControllerKind::Nmpc;
   ms.max_wall_s = o.max_wall;
   ms.strategy = o.strategy == "intercept" ? mission::InterceptStrategy::Intercept : mission::InterceptStrategy::Chase;
+  ms.ball_model = o.ball_model == "point" ? mission::BallModel::ConstantAcceleration : mission::BallModel::Pendulum;
   ms.end_at_catch = o.end_at_catch;
 
   if (o.trials == 1) {
@@ -570,6 +582,7 @@ int main(int argc, char** argv) {
     nlohmann::json j;
     j["trials"] = n;
     j["strategy"] = o.strategy;
+    j["ball_model"] = o.ball_model;
     j["caught"] = caught;
     j["trial_success_rate"] = static_cast<double>(caught) / n;
     j["trial_success_ci95"] = {tlo, thi};

@@ -32,6 +32,7 @@
 #include "flytrap/estimation/state_estimator.hpp"
 #include "flytrap/mission/detail/detection_ranging.hpp"
 #include "flytrap/mission/detail/position_controller.hpp"
+#include "flytrap/mission/detail/pendulum_ball_filter.hpp"
 #include "flytrap/mission/detail/track_filter.hpp"
 #include "flytrap/mission/events.hpp"
 #include "flytrap/mission/fsm.hpp"
@@ -44,6 +45,8 @@
 namespace flytrap::mission {
 
 /// Which controller flies the reference.
+enum class BallModel : std::uint8_t { ConstantAcceleration, Pendulum };
+
 enum class ControllerKind : std::uint8_t {
   Nmpc,  ///< flytrap::nmpc::NmpcController (RTI NMPC + disturbance EKF + yaw P), the paper's
   Pid,   ///< the cascaded PD adapter (mission/detail/position_controller.hpp), for comparison
@@ -67,6 +70,12 @@ struct MissionSettings {
   detail::RangingSettings ranging;
   detail::TrackFilterSettings target_filter{.jerk_density = 4.0};
   detail::TrackFilterSettings ball_filter{.jerk_density = 8.0};
+  /// The ball estimate: a constant-acceleration point (ball_filter), or a pendulum under the
+  /// target (ball_pendulum, detail/pendulum_ball_filter.hpp). The pendulum halves the velocity
+  /// error in open loop (test_mission_ball_filter) but the chase catches less with it in closed
+  /// loop (docs/results.md), so the point filter stays the default.
+  BallModel ball_model = BallModel::ConstantAcceleration;
+  detail::PendulumBallFilterSettings ball_pendulum;  ///< tether_length set from the scenario
   InterceptStrategy strategy = InterceptStrategy::Chase;
   InterceptStrategySettings intercept;  ///< used when strategy == Intercept (arena, tether, gripper set from the scenario)
   bool end_at_catch = false;          ///< end the trial at SUCCESSFUL_CATCH (campaigns: no delivery / landing)
@@ -252,6 +261,11 @@ class MissionRunner {
     events_ = EventGenerator(ms.events);
     target_ = detail::TrackFilter(ms.target_filter);
     ball_ = detail::TrackFilter(ms.ball_filter);
+    detail::PendulumBallFilterSettings ps = ms.ball_pendulum;
+    ps.tether_length = sc.ball.tether_length;
+    ps.drag_per_speed = 0.5 * sc.air_density * sc.ball.drag_coefficient * 0.25 * M_PI * sc.ball.diameter *
+                        sc.ball.diameter / sc.ball.mass;
+    ball_pendulum_ = detail::PendulumBallFilter(ps);
     detail::PositionControllerSettings pc;
     pc.mass = sc.interceptor.mass;
     pc.gravity = sc.gravity;
@@ -474,8 +488,9 @@ class MissionRunner {
                                                             : FrameResult::Detector::ShortRange;
       target_.predict(f.stamp);
       ball_.predict(f.stamp);
+      ball_pendulum_.predict(f.stamp);
       const TrackEstimate te = target_.estimate(f.stamp);
-      const TrackEstimate be = ball_.estimate(f.stamp);
+      const TrackEstimate be = ball_estimate(f.stamp);
       // association: per class, the detection closest to the track (Mahalanobis-like), else the
       // most confident one
       const sim::Detection* best_uav = nullptr;
@@ -524,10 +539,13 @@ class MissionRunner {
         if (ru.ranged || !te.valid || te.position_sigma > 2.0) {
           if (target_.update(f.stamp, ru.position, ru.covariance)) ++result_.detections_used;
         }
+        if (ru.ranged && ms_.ball_model == BallModel::Pendulum) ball_pendulum_.update_carrier(f.stamp, ru.position, ru.covariance);
       }
       if (best_ball != nullptr) {
         fr.ball = true;
-        if (ball_.update(f.stamp, rb.position, rb.covariance)) ++result_.detections_used;
+        const bool used = ms_.ball_model == BallModel::Pendulum ? ball_pendulum_.update(f.stamp, rb.position, rb.covariance)
+                                                                 : ball_.update(f.stamp, rb.position, rb.covariance);
+        if (used) ++result_.detections_used;
       }
       // balloon: gated around the estimate (a false positive must not drag it); a stale estimate
       // is replaced while searching; frozen during the pass (the stand-off view, almost level,
@@ -642,7 +660,7 @@ class MissionRunner {
         a.along = rel.dot(e);
         a.cross = rel.dot(c);
         a.vertical = rel.z();
-        const TrackEstimate be = ball_.estimate(t);
+        const TrackEstimate be = ball_estimate(t);
         const Eigen::Vector3d ee = be.valid ? Eigen::Vector3d(be.position - world_.ball().position)
                                             : Eigen::Vector3d::Constant(NAN);
         a.est_along = ee.dot(e);
@@ -680,6 +698,11 @@ class MissionRunner {
       dispatch(Event::CATCH_MISSED);
   }
 
+  /// The ball estimate of the chosen model (MissionSettings::ball_model).
+  [[nodiscard]] TrackEstimate ball_estimate(double t) const {
+    return ms_.ball_model == BallModel::Pendulum ? ball_pendulum_.estimate(t) : ball_.estimate(t);
+  }
+
   // ---- guidance and control -----------------------------------------------------------------
   GuidanceInput guidance_input(double t) const {
     GuidanceInput in;
@@ -689,7 +712,7 @@ class MissionRunner {
     in.velocity = own_v_;
     in.yaw = own_yaw_;
     in.target = target_.estimate(t);
-    in.ball = ball_.estimate(t);
+    in.ball = ball_estimate(t);
     return in;
   }
 
@@ -783,7 +806,7 @@ class MissionRunner {
     cmd_.short_range_detector = prof.short_range_detector;
     // gimbal (adapter): point at what the state needs
     const Eigen::Vector3d cam = own_p_ + own_R_ * sc_.camera.offset_body;
-    const TrackEstimate te = target_.estimate(t), be = ball_.estimate(t);
+    const TrackEstimate te = target_.estimate(t), be = ball_estimate(t);
     switch (prof.gimbal) {
       case GimbalMode::SearchUp: {
         const Eigen::Vector3d c = arena_.centre();
@@ -833,7 +856,7 @@ class MissionRunner {
       s.reference = last_ref_;
       s.target = world_.target().position;
       s.ball = world_.ball().position;
-      const TrackEstimate be = ball_.estimate(t);
+      const TrackEstimate be = ball_estimate(t);
       s.ball_estimate = be.position;
       s.ball_estimate_valid = be.valid;
       s.ball_estimate_age = be.age_s;
@@ -902,6 +925,7 @@ class MissionRunner {
   FsmContext ctx_;
   EventGenerator events_;
   detail::TrackFilter target_, ball_;
+  detail::PendulumBallFilter ball_pendulum_;
   detail::PositionController controller_;
   std::unique_ptr<nmpc::NmpcController> nmpc_;
   std::unique_ptr<est::StateEstimator> estimator_;
@@ -933,3 +957,4 @@ class MissionRunner {
 };
 
 }  // namespace flytrap::mission
+

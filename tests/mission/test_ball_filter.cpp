@@ -1,0 +1,203 @@
+// The pendulum ball filter (mission/detail/pendulum_ball_filter.hpp) against the simulator's
+// nonlinear damped spherical pendulum with air drag (sim::TetheredBall, an independent model),
+// under a carrier flying the Challenge 1 speeds through a straight and a hard turn, measured as
+// the mission measures it: box ranging from a follower behind and below (12 % of the range along
+// the ray, ~2 cm across), 20 Hz, seeded. Compared with the constant-acceleration point filter the
+// mission used before (detail::TrackFilter, jerk density 8) on the same measurements.
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "support/alloc_guard.hpp"
+#include "flytrap/mission/detail/pendulum_ball_filter.hpp"
+#include "flytrap/mission/detail/track_filter.hpp"
+#include "flytrap/sim/ball.hpp"
+
+using namespace flytrap;
+using flytrap::mission::TrackEstimate;
+using flytrap::mission::detail::PendulumBallFilter;
+using flytrap::mission::detail::TrackFilter;
+
+namespace {
+
+// Carrier: 8 m/s straight along +x for 10 s, then a 15 m radius turn (4.3 m/s^2, the figure
+// eight's lobes), then straight again.
+sim::TargetState carrier(double t) {
+  const double v = 8.0, R = 15.0, t1 = 10.0, tturn = M_PI * R / v;  // half circle
+  sim::TargetState s;
+  s.t = t;
+  if (t < t1) {
+    s.position = Eigen::Vector3d(v * t, 0, 10);
+    s.velocity = Eigen::Vector3d(v, 0, 0);
+  } else if (t < t1 + tturn) {
+    const double th = v * (t - t1) / R;  // turning left about (v t1, R)
+    s.position = Eigen::Vector3d(v * t1 + R * std::sin(th), R - R * std::cos(th), 10);
+    s.velocity = v * Eigen::Vector3d(std::cos(th), std::sin(th), 0);
+    s.acceleration = v * v / R * Eigen::Vector3d(-std::sin(th), std::cos(th), 0);
+  } else {
+    const double dt = t - t1 - tturn;
+    s.position = Eigen::Vector3d(v * t1 - v * dt, 2 * R, 10);
+    s.velocity = Eigen::Vector3d(-v, 0, 0);
+  }
+  return s;
+}
+
+struct Errors {
+  double pos_rms = 0, vel_rms = 0, acc_rms = 0;
+  int n = 0;
+};
+
+struct RunResult {
+  Errors pendulum, point;
+  double swing_err_rms = 0, swing_rms = 0;  // filter swing - true swing, and the true swing, in the turn [m]
+  int swing_n = 0;
+};
+
+RunResult run(unsigned seed, bool with_carrier) {
+  sim::BallConfig bc;
+  sim::TetheredBall ball;
+  ball.setup(bc, 9.81, 1.225);
+  mission::detail::PendulumBallFilterSettings ps;
+  ps.tether_length = bc.tether_length;
+  ps.drag_per_speed = 0.5 * 1.225 * bc.drag_coefficient * 0.25 * M_PI * bc.diameter * bc.diameter / bc.mass;
+  PendulumBallFilter pend(ps);
+  TrackFilter point({.jerk_density = 8.0});
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n01;
+  const double h = 0.0025;
+  RunResult out;
+  // settle the pendulum on the straight first (as the simulator's preroll does)
+  for (int k = 0; k < 4000; ++k) ball.step(h, carrier(0), carrier(0), carrier(0), Eigen::Vector3d::Zero());
+  double next_frame = 0.0;
+  Eigen::Vector3d prev_v = Eigen::Vector3d::Zero();
+  for (int k = 0; k * h < 22.0; ++k) {
+    const double t = k * h;
+    const sim::TargetState s0 = carrier(t), sm = carrier(t + 0.5 * h), s1 = carrier(t + h);
+    const sim::BallState b = ball.state(s0);
+    if (t >= next_frame) {
+      next_frame += 0.05;
+      // the follower: 4 m behind the ball along the carrier's motion, 1.5 m below
+      const Eigen::Vector3d dir = s0.velocity.normalized();
+      const Eigen::Vector3d cam = b.position - 4.0 * dir - Eigen::Vector3d(0, 0, 1.5);
+      const Eigen::Vector3d ray = (b.position - cam).normalized();
+      const double range = (b.position - cam).norm();
+      const double sa = 0.12 * range, sx = 0.02;
+      Eigen::Vector3d e1 = ray.cross(Eigen::Vector3d::UnitZ()).normalized(), e2 = ray.cross(e1);
+      const Eigen::Vector3d z = b.position + sa * n01(rng) * ray + sx * n01(rng) * e1 + sx * n01(rng) * e2;
+      const Eigen::Matrix3d R = sx * sx * Eigen::Matrix3d::Identity() + (sa * sa - sx * sx) * ray * ray.transpose();
+      pend.predict(t);
+      point.predict(t);
+      pend.update(t, z, R);
+      point.update(t, z, R);
+      if (with_carrier) {  // the target's own box: 0.5 m wide, so ~8 cm across and 12 % along
+        const Eigen::Vector3d tr = (s0.position - cam).normalized();
+        const double rt = (s0.position - cam).norm(), st = 0.12 * rt, sxt = 0.08;
+        const Eigen::Vector3d f1 = tr.cross(Eigen::Vector3d::UnitZ()).normalized(), f2 = tr.cross(f1);
+        const Eigen::Vector3d zt = s0.position + st * n01(rng) * tr + sxt * n01(rng) * f1 + sxt * n01(rng) * f2;
+        const Eigen::Matrix3d Rt = sxt * sxt * Eigen::Matrix3d::Identity() + (st * st - sxt * sxt) * tr * tr.transpose();
+        pend.update_carrier(t, zt, Rt);
+      }
+      const Eigen::Vector3d a_true = (b.velocity - prev_v) / 0.05;
+      prev_v = b.velocity;
+      if (t > 4.0) {  // after convergence
+        auto acc = [&](Errors& e, const TrackEstimate& est) {
+          e.pos_rms += (est.position - b.position).squaredNorm();
+          e.vel_rms += (est.velocity - b.velocity).squaredNorm();
+          e.acc_rms += (est.acceleration - a_true).squaredNorm();
+          ++e.n;
+        };
+        acc(out.pendulum, pend.estimate(t));
+        acc(out.point, point.estimate(t));
+        if (t > 13.0 && t < 15.5) {  // in the turn: the swing is resolved
+          const Eigen::Vector2d sw = (b.position - ball.attach_point(s0)).head<2>();
+          out.swing_err_rms += (pend.swing_h() - sw).squaredNorm();
+          out.swing_rms += sw.squaredNorm();
+          ++out.swing_n;
+        }
+      }
+    }
+    ball.step(h, s0, sm, s1, Eigen::Vector3d::Zero());
+  }
+  out.swing_err_rms = std::sqrt(out.swing_err_rms / out.swing_n);
+  out.swing_rms = std::sqrt(out.swing_rms / out.swing_n);
+  for (Errors* e : {&out.pendulum, &out.point}) {
+    e->pos_rms = std::sqrt(e->pos_rms / e->n);
+    e->vel_rms = std::sqrt(e->vel_rms / e->n);
+    e->acc_rms = std::sqrt(e->acc_rms / e->n);
+  }
+  return out;
+}
+
+}  // namespace
+
+TEST(PendulumBallFilter, BeatsThePointFilterOnAPendulumInATurn) {
+  // averaged over seeds; the velocity is what the chase's guidance needs most (docs/results.md)
+  double pv = 0, qv = 0, pp = 0, qp = 0;
+  for (unsigned seed : {1u, 2u, 3u, 4u}) {
+    const RunResult r = run(seed, true);
+    pv += r.pendulum.vel_rms / 4;
+    qv += r.point.vel_rms / 4;
+    pp += r.pendulum.pos_rms / 4;
+    qp += r.point.pos_rms / 4;
+    // the swing (drag trailing + the turn's outward swing, ~0.6 m) is resolved to better than half
+    EXPECT_LT(r.swing_err_rms, 0.5 * r.swing_rms) << "seed " << seed;
+    std::printf("seed %u: swing rms %.2f m, its error rms %.2f m\n", seed, r.swing_rms, r.swing_err_rms);
+  }
+  RecordProperty("pendulum_vel_rms", std::to_string(pv));
+  RecordProperty("point_vel_rms", std::to_string(qv));
+  std::printf("velocity rms: pendulum %.3f m/s, point %.3f m/s; position rms: pendulum %.3f m, point %.3f m\n", pv, qv,
+              pp, qp);
+  EXPECT_LT(pv, 0.7 * qv);
+  EXPECT_LT(pp, qp);
+}
+
+TEST(PendulumBallFilter, WorksWithoutTheCarrier) {
+  // the target out of view: the carrier is observed through the ball's own low-frequency motion
+  const RunResult r = run(7, false);
+  std::printf("without carrier: velocity rms pendulum %.3f, point %.3f\n", r.pendulum.vel_rms, r.point.vel_rms);
+  EXPECT_LT(r.pendulum.vel_rms, r.point.vel_rms);
+  EXPECT_LT(r.pendulum.pos_rms, 1.2 * r.point.pos_rms);
+}
+
+TEST(PendulumBallFilter, RejectsBadInputAndStaysFinite) {
+  PendulumBallFilter f;
+  const Eigen::Matrix3d R = 0.04 * Eigen::Matrix3d::Identity();
+  EXPECT_FALSE(f.estimate(0.0).valid);  // no track yet
+  EXPECT_FALSE(f.update_carrier(0.0, Eigen::Vector3d(1, 2, 3), R));  // nothing to attach to
+  for (int k = 0; k <= 40; ++k) ASSERT_TRUE(f.update(0.05 * k - 1.5, Eigen::Vector3d(0.4 * k - 12, 0, 5), R));
+  EXPECT_TRUE(f.estimate(0.5).valid);
+  EXPECT_NEAR(f.estimate(0.5).velocity.x(), 8.0, 0.5);  // 2 s of a ball at 8 m/s
+  EXPECT_FALSE(f.update(0.5, Eigen::Vector3d(NAN, 0, 5), R));
+  EXPECT_FALSE(f.update(0.5, Eigen::Vector3d(4, 0, 5), Eigen::Matrix3d::Constant(INFINITY)));
+  EXPECT_FALSE(f.update(0.55, Eigen::Vector3d(4.2, 30, 5), R));  // 30 m off: gated out
+  EXPECT_FALSE(f.update_carrier(0.55, Eigen::Vector3d(NAN, 0, 6), R));
+  // out of order (older than the filter time): applied at the filter time, no crash
+  EXPECT_TRUE(f.update(0.3, Eigen::Vector3d(3.6, 0, 5), R));
+  const TrackEstimate e = f.estimate(0.6);
+  EXPECT_TRUE(e.position.allFinite() && e.velocity.allFinite() && e.acceleration.allFinite());
+  EXPECT_NEAR(e.velocity.x(), 8.0, 2.0);  // one late measurement moves it, within reason
+  // stale: invalid after max_age without a ball, then a new track starts at the next measurement
+  EXPECT_FALSE(f.estimate(0.5 + 1.5).valid);
+  EXPECT_TRUE(f.update(3.0, Eigen::Vector3d(-10, 4, 2), R));
+  EXPECT_NEAR(f.estimate(3.0).position.x(), -10, 1e-9);
+}
+
+TEST(PendulumBallFilter, AllocatesNothing) {
+  PendulumBallFilter f;
+  const Eigen::Matrix3d R = 0.04 * Eigen::Matrix3d::Identity();
+  f.update(0.0, Eigen::Vector3d(0, 0, 5), R);
+  TrackEstimate e;
+  FLYTRAP_EXPECT_NO_ALLOCATION({
+    for (int k = 1; k < 50; ++k) {
+      f.predict(0.05 * k);
+      f.update(0.05 * k, Eigen::Vector3d(0.4 * k, 0, 5), R);
+      f.update_carrier(0.05 * k, Eigen::Vector3d(0.4 * k, 0, 6.5), R);
+      e = f.estimate(0.05 * k + 0.02);
+    }
+  });
+  EXPECT_TRUE(e.valid);
+}
