@@ -16,6 +16,7 @@
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <map>
 #include <string>
 #include <thread>
 #include <vector>
@@ -255,7 +256,7 @@ nlohmann::json trial_json(const TrialResult& r) {
                    {"max_target_accel_mps2", a.max_target_accel},
                    {"plan_error_along_cross_vertical_m", {a.plan_along, a.plan_cross, a.plan_vertical}},
                    {"reference_lag_along_cross_vertical_m", {a.lag_along, a.lag_cross, a.lag_vertical}},
-                   {"ended_stale", a.ended_stale},
+                   {"ended_stale", a.end == mission::PlanEnd::Stale},
                    {"end_reason", attempt_end(a)}});
   j["attempt_log"] = att;
   return j;
@@ -532,7 +533,7 @@ int main(int argc, char** argv) {
   std::vector<double> miss_abs[3], est_abs[3], trk_abs[3], plan_abs[3], lag_abs[3];
   // misses by the closest approach (the gross ones never came near the ball) and by why they ended
   int miss_by_closest[4] = {0, 0, 0, 0};
-  nlohmann::json miss_by_end = {{"completed", 0}, {"stale", 0}, {"no_plan", 0}, {"left_state", 0}};
+  std::map<std::string, int> miss_by_end = {{"completed", 0}, {"stale", 0}, {"no_plan", 0}, {"left_state", 0}};
   for (const auto& r : results) {
     caught += r.caught;
     attempts += r.attempts;
@@ -567,7 +568,7 @@ int main(int argc, char** argv) {
       }
       const double d = a.min_ball_distance;
       ++miss_by_closest[d < 0.3 ? 0 : d < 0.6 ? 1 : d < 2.0 ? 2 : 3];
-      miss_by_end[attempt_end(a)] = miss_by_end[attempt_end(a)].get<int>() + 1;
+      ++miss_by_end[attempt_end(a)];
     }
     if (r.caught && r.capture_relative_speed >= 0) vrel.push_back(r.capture_relative_speed);
     if (r.caught && r.time_to_catch_s >= 0) ttc.push_back(r.time_to_catch_s);

@@ -63,7 +63,7 @@ RunResult run(unsigned seed, bool with_carrier) {
   ball.setup(bc, 9.81, 1.225);
   mission::detail::PendulumBallFilterSettings ps;
   ps.tether_length = bc.tether_length;
-  ps.drag_per_speed = 0.5 * 1.225 * bc.drag_coefficient * 0.25 * M_PI * bc.diameter * bc.diameter / bc.mass;
+  ps.drag_per_speed = bc.drag_per_mass(1.225);
   PendulumBallFilter pend(ps);
   TrackFilter point({.jerk_density = 8.0});
   std::mt19937 rng(seed);

@@ -44,9 +44,10 @@
 
 namespace flytrap::mission {
 
-/// Which controller flies the reference.
+/// Which model the ball estimate uses (MissionSettings::ball_model).
 enum class BallModel : std::uint8_t { ConstantAcceleration, Pendulum };
 
+/// Which controller flies the reference.
 enum class ControllerKind : std::uint8_t {
   Nmpc,  ///< flytrap::nmpc::NmpcController (RTI NMPC + disturbance EKF + yaw P), the paper's
   Pid,   ///< the cascaded PD adapter (mission/detail/position_controller.hpp), for comparison
@@ -149,7 +150,6 @@ struct AttemptRecord {
   double plan_along = 0, plan_cross = 0, plan_vertical = 0;
   double lag_along = 0, lag_cross = 0, lag_vertical = 0;
   PlanEnd end = PlanEnd::Running;  ///< why the plan ended (Running: it caught, or the state was left)
-  bool ended_stale = false;  ///< missed because the ball estimate went stale (end == Stale)
 };
 
 struct TrialResult {
@@ -263,8 +263,7 @@ class MissionRunner {
     ball_ = detail::TrackFilter(ms.ball_filter);
     detail::PendulumBallFilterSettings ps = ms.ball_pendulum;
     ps.tether_length = sc.ball.tether_length;
-    ps.drag_per_speed = 0.5 * sc.air_density * sc.ball.drag_coefficient * 0.25 * M_PI * sc.ball.diameter *
-                        sc.ball.diameter / sc.ball.mass;
+    ps.drag_per_speed = sc.ball.drag_per_mass(sc.air_density);
     ball_pendulum_ = detail::PendulumBallFilter(ps);
     detail::PositionControllerSettings pc;
     pc.mass = sc.interceptor.mass;
@@ -684,7 +683,6 @@ class MissionRunner {
       const PlanEnd end = guidance_->strategy().finished(in, guidance_->settings(), plan_);
       if (end != PlanEnd::Running) {
         a.end = end;
-        a.ended_stale = end == PlanEnd::Stale;
         dispatch(Event::CATCH_MISSED);
       }
     }

@@ -22,8 +22,7 @@ class TetheredBall {
   void setup(const BallConfig& cfg, double gravity, double air_density) noexcept {
     cfg_ = cfg;
     g_ = Vec3(0, 0, -gravity);
-    const double area = 0.25 * 3.14159265358979323846 * cfg.diameter * cfg.diameter;
-    drag_k_ = 0.5 * air_density * cfg.drag_coefficient * area / cfg.mass;  // per unit mass
+    drag_k_ = cfg.drag_per_mass(air_density);
     q_ = Vec3(0, 0, -cfg.tether_length);
     qd_.setZero();
   }

@@ -66,6 +66,11 @@ struct BallConfig {
   double drag_coefficient = 0.47;  ///< sphere C_d
   double damping = 0.25;        ///< linear damping of the swing relative to the attachment [1/s]
   double preroll_time = 20.0;   ///< simulated before t = 0 so the pendulum starts settled [s]
+  /// Quadratic drag per unit mass, k = rho C_d (pi d^2 / 4) / (2 m): a_drag = -k |v_rel| v_rel [1/m].
+  [[nodiscard]] double drag_per_mass(double air_density) const noexcept {
+    const double area = 0.25 * 3.14159265358979323846 * diameter * diameter;
+    return 0.5 * air_density * drag_coefficient * area / mass;
+  }
 };
 
 struct BalloonConfig {
