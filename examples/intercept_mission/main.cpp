@@ -256,6 +256,9 @@ nlohmann::json trial_json(const TrialResult& r) {
                    {"max_target_accel_mps2", a.max_target_accel},
                    {"plan_error_along_cross_vertical_m", {a.plan_along, a.plan_cross, a.plan_vertical}},
                    {"reference_lag_along_cross_vertical_m", {a.lag_along, a.lag_cross, a.lag_vertical}},
+                   {"start_velocity_error_along_cross_vertical_mps", {a.vel_start_along, a.vel_start_cross, a.vel_start_vertical}},
+                   {"closest_velocity_error_along_cross_vertical_mps", {a.vel_along, a.vel_cross, a.vel_vertical}},
+                   {"rms_velocity_error_along_cross_vertical_mps", {a.vel_rms_along, a.vel_rms_cross, a.vel_rms_vertical}},
                    {"ended_stale", a.end == mission::PlanEnd::Stale},
                    {"end_reason", attempt_end(a)}});
   j["attempt_log"] = att;
@@ -347,7 +350,8 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
     return false;
   }
   f << "t,state,state_id,x,y,z,vx,vy,vz,speed,tx,ty,tz,bx,by,bz,ex,ey,ball_distance,clearance,solve_us,"
-       "ball_est_valid,tvx,tvy,tvz,refx,refy,refz,planx,plany,planz,pbx,pby,pbz,debug_valid,bex,bey,bez\n";
+       "ball_est_valid,tvx,tvy,tvz,refx,refy,refz,planx,plany,planz,pbx,pby,pbz,debug_valid,bex,bey,bez,"
+       "rvx,rvy,rvz,gx,gy,gz\n";
   const auto& L = m.log();
   for (std::size_t i = 0; i < L.size(); ++i) {
     const auto& s = L[i];
@@ -356,7 +360,8 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
     char line[768];
     std::snprintf(line, sizeof line,
                   "%.3f,%s,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.4f,%.3f,"
-                  "%.1f,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d,%.3f,%.3f,%.3f\n",
+                  "%.1f,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d,%.3f,%.3f,%.3f,"
+                  "%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n",
                   s.t, std::string(mission::to_string(s.state)).c_str(), static_cast<int>(s.state), s.interceptor.x(),
                   s.interceptor.y(), s.interceptor.z(), s.interceptor_velocity.x(), s.interceptor_velocity.y(),
                   s.interceptor_velocity.z(), s.speed, s.target.x(), s.target.y(), s.target.z(), s.ball.x(), s.ball.y(),
@@ -364,7 +369,8 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
                   s.ball_estimate_valid ? 1 : 0, tv.x(), tv.y(), tv.z(), s.reference.x(), s.reference.y(),
                   s.reference.z(), s.planned.x(), s.planned.y(), s.planned.z(), s.predicted_ball.x(),
                   s.predicted_ball.y(), s.predicted_ball.z(), s.debug_valid ? 1 : 0, s.ball_estimate.x(),
-                  s.ball_estimate.y(), s.ball_estimate.z());
+                  s.ball_estimate.y(), s.ball_estimate.z(), s.reference_velocity.x(), s.reference_velocity.y(),
+                  s.reference_velocity.z(), s.goal.x(), s.goal.y(), s.goal.z());
     f << line;
   }
   f.close();
@@ -531,6 +537,7 @@ int main(int argc, char** argv) {
   double sim_total = 0;
   std::vector<double> ttc, miss, vrel;
   std::vector<double> miss_abs[3], est_abs[3], trk_abs[3], plan_abs[3], lag_abs[3];
+  std::vector<double> vel_abs[3], vel_rms[3];  // ball-velocity error: misses at closest; rms, all attempts
   // misses by the closest approach (the gross ones never came near the ball) and by why they ended
   int miss_by_closest[4] = {0, 0, 0, 0};
   std::map<std::string, int> miss_by_end = {{"completed", 0}, {"stale", 0}, {"no_plan", 0}, {"left_state", 0}};
@@ -545,7 +552,17 @@ int main(int argc, char** argv) {
     sim_total += r.sim_time_s;
     if (r.end_reason != "done" && r.end_reason != "time" && r.end_reason != "caught") ++ended;
     for (const auto& a : r.attempt_log) {
+      if (std::isfinite(a.vel_rms_along)) {
+        vel_rms[0].push_back(a.vel_rms_along);
+        vel_rms[1].push_back(a.vel_rms_cross);
+        vel_rms[2].push_back(a.vel_rms_vertical);
+      }
       if (a.caught) continue;
+      if (std::isfinite(a.vel_along)) {
+        vel_abs[0].push_back(std::abs(a.vel_along));
+        vel_abs[1].push_back(std::abs(a.vel_cross));
+        vel_abs[2].push_back(std::abs(a.vel_vertical));
+      }
       miss.push_back(a.min_ball_distance);
       miss_abs[0].push_back(std::abs(a.along));
       miss_abs[1].push_back(std::abs(a.cross));
@@ -605,6 +622,8 @@ int main(int argc, char** argv) {
     j["miss_median_abs_tracking_error_along_cross_vertical_m"] = {q(trk_abs[0], 0.5), q(trk_abs[1], 0.5), q(trk_abs[2], 0.5)};
     j["miss_median_abs_plan_error_along_cross_vertical_m"] = {q(plan_abs[0], 0.5), q(plan_abs[1], 0.5), q(plan_abs[2], 0.5)};
     j["miss_median_abs_reference_lag_along_cross_vertical_m"] = {q(lag_abs[0], 0.5), q(lag_abs[1], 0.5), q(lag_abs[2], 0.5)};
+    j["miss_median_abs_velocity_error_along_cross_vertical_mps"] = {q(vel_abs[0], 0.5), q(vel_abs[1], 0.5), q(vel_abs[2], 0.5)};
+    j["attempt_median_rms_velocity_error_along_cross_vertical_mps"] = {q(vel_rms[0], 0.5), q(vel_rms[1], 0.5), q(vel_rms[2], 0.5)};
     j["missed_attempts_by_closest_m"] = {{"under_0.3", miss_by_closest[0]}, {"0.3_to_0.6", miss_by_closest[1]},
                                          {"0.6_to_2", miss_by_closest[2]}, {"over_2", miss_by_closest[3]}};
     j["missed_attempts_by_end"] = miss_by_end;

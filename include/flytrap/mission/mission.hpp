@@ -114,6 +114,8 @@ struct LogSample {
   Eigen::Vector3d interceptor_velocity = Eigen::Vector3d::Zero();
   Eigen::Vector3d estimate = Eigen::Vector3d::Zero();
   Eigen::Vector3d reference = Eigen::Vector3d::Zero();
+  Eigen::Vector3d reference_velocity = Eigen::Vector3d::Zero();
+  Eigen::Vector3d goal = Eigen::Vector3d::Zero();  ///< the guidance goal the reference is pulled to
   Eigen::Vector3d target = Eigen::Vector3d::Zero();
   Eigen::Vector3d ball = Eigen::Vector3d::Zero();
   Eigen::Vector3d ball_estimate = Eigen::Vector3d::Zero();
@@ -149,6 +151,11 @@ struct AttemptRecord {
   /// reference minus the goal (the reference filter's lag), same frame [m].
   double plan_along = 0, plan_cross = 0, plan_vertical = 0;
   double lag_along = 0, lag_cross = 0, lag_vertical = 0;
+  /// Ball estimate's velocity minus the true velocity, same frame [m/s]: at the start, at the
+  /// closest approach, and its rms over the attempt's control ticks with a valid estimate.
+  double vel_start_along = NAN, vel_start_cross = NAN, vel_start_vertical = NAN;
+  double vel_along = NAN, vel_cross = NAN, vel_vertical = NAN;
+  double vel_rms_along = NAN, vel_rms_cross = NAN, vel_rms_vertical = NAN;
   PlanEnd end = PlanEnd::Running;  ///< why the plan ended (Running: it caught, or the state was left)
 };
 
@@ -598,6 +605,12 @@ class MissionRunner {
       a.start_track_error = (last_ref_ - world_.interceptor().position).norm();
       a.start_rel_speed = (in.velocity - in.target.velocity).norm();
       a.start_target_accel = in.target.acceleration.head<2>().norm();
+      const Eigen::Vector3d ve = ball_velocity_error(world_.time());
+      a.vel_start_along = ve.x();
+      a.vel_start_cross = ve.y();
+      a.vel_start_vertical = ve.z();
+      vel_sq_.setZero();
+      vel_n_ = 0;
       result_.attempt_log.push_back(a);
     }
     if (s == State::SEARCH) search_origin_ = search_clock_;
@@ -649,6 +662,15 @@ class MissionRunner {
     if (s == State::CATCH_BALL) {
       auto& a = result_.attempt_log.back();
       a.max_target_accel = std::max(a.max_target_accel, world_.target().acceleration.head<2>().norm());
+      const Eigen::Vector3d ve = ball_velocity_error(t);
+      if (ve.allFinite()) {
+        vel_sq_ += ve.cwiseAbs2();
+        ++vel_n_;
+        const Eigen::Vector3d rms = (vel_sq_ / vel_n_).cwiseSqrt();
+        a.vel_rms_along = rms.x();
+        a.vel_rms_cross = rms.y();
+        a.vel_rms_vertical = rms.z();
+      }
       const double d = ball_distance();
       if (d < a.min_ball_distance && !world_.ball_caught()) {
         a.min_ball_distance = d;
@@ -666,6 +688,9 @@ class MissionRunner {
         a.est_cross = ee.dot(c);
         a.est_vertical = ee.z();
         a.est_age = be.age_s;
+        a.vel_along = ve.x();
+        a.vel_cross = ve.y();
+        a.vel_vertical = ve.z();
         const Eigen::Vector3d te = last_ref_ - world_.interceptor().position;
         a.track_along = te.dot(e);
         a.track_cross = te.dot(c);
@@ -694,6 +719,17 @@ class MissionRunner {
     }
     if (s == State::BURST_BALLOON && in_state > 2.0 * ms_.guidance.balloon_standoff / ms_.guidance.balloon_pass_speed + 2.0)
       dispatch(Event::CATCH_MISSED);
+  }
+
+  /// Evaluation only (truth): the ball estimate's velocity minus the true velocity in the ball's
+  /// horizontal-motion frame (along, cross, vertical); NaN without a valid estimate.
+  [[nodiscard]] Eigen::Vector3d ball_velocity_error(double t) const {
+    const TrackEstimate be = ball_estimate(t);
+    if (!be.valid) return Eigen::Vector3d::Constant(NAN);
+    const Eigen::Vector3d e = horizontal_direction(world_.ball().velocity, Eigen::Vector3d::UnitX());
+    const Eigen::Vector3d z = Eigen::Vector3d::UnitZ(), c = z.cross(e);
+    const Eigen::Vector3d dv = be.velocity - world_.ball().velocity;
+    return {dv.dot(e), dv.dot(c), dv.z()};
   }
 
   /// The ball estimate of the chosen model (MissionSettings::ball_model).
@@ -832,6 +868,7 @@ class MissionRunner {
     }
     cmd_.gimbal.roll = 0.0;
     last_ref_ = r.p;
+    last_ref_v_ = r.v;
     last_solve_us_ = us;
     if (balloon_ok_ && t - balloon_seen_s_ > 3.0 && fsm_.state() == State::APPROACH_BALLOON) {
       balloon_ok_ = false;
@@ -852,6 +889,8 @@ class MissionRunner {
       s.interceptor_velocity = x.velocity;
       s.estimate = own_p_;
       s.reference = last_ref_;
+      s.reference_velocity = last_ref_v_;
+      s.goal = goal_.position;
       s.target = world_.target().position;
       s.ball = world_.ball().position;
       const TrackEstimate be = ball_estimate(t);
@@ -941,7 +980,9 @@ class MissionRunner {
   double balloon_seen_s_ = -1e9;
   int balloon_idx_ = -1;
   double balloon_clock_ = 0;  ///< time spent in SEARCH_BALLOONS (the sweep resumes)
-  Eigen::Vector3d last_ref_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d last_ref_ = Eigen::Vector3d::Zero(), last_ref_v_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d vel_sq_ = Eigen::Vector3d::Zero();  ///< sum of squared ball-velocity errors this attempt
+  int vel_n_ = 0;
   double last_solve_us_ = 0;
   double dt_ = 0.01;
   long ticks_per_control_ = 4, replan_every_ = 5, log_every_ = 5, tick_ = 0;
