@@ -201,3 +201,40 @@ TEST(PendulumBallFilter, AllocatesNothing) {
   });
   EXPECT_TRUE(e.valid);
 }
+
+// The point filter's coasting rule: after the last update the acceleration is extrapolated for
+// `accel_horizon`, then the velocity is held. The mission propagates its filters at every frame
+// (for association), with or without a detection; that propagation must not change the
+// estimate, or a track that loses its detections extrapolates a stale acceleration for up to
+// max_age (it did: 0.5 a t^2 = 2.7 m in 1 s at the lobes' 5.5 m/s^2, and it lifted the follower
+// into the target after missed catches).
+TEST(TrackFilter, PropagatingWithoutMeasurementsKeepsTheCoastingRule) {
+  const mission::detail::TrackFilterSettings s{.jerk_density = 8.0, .accel_horizon = 0.3};
+  TrackFilter propagated(s), untouched(s);
+  const Eigen::Vector3d p0(5, -3, 10), v0(6, 2, 0.5), a(2.0, -4.0, 1.0);
+  const Eigen::Matrix3d R = 1e-4 * Eigen::Matrix3d::Identity();
+  auto truth = [&](double t) { return Eigen::Vector3d(p0 + v0 * t + 0.5 * a * t * t); };
+  const double dt = 0.05, t_last = 2.0;
+  for (int k = 0; k * dt <= t_last + 1e-9; ++k) {
+    ASSERT_TRUE(propagated.update(k * dt, truth(k * dt), R));
+    ASSERT_TRUE(untouched.update(k * dt, truth(k * dt), R));
+  }
+  const Eigen::Vector3d v_last = v0 + a * t_last;
+  ASSERT_NEAR((untouched.estimate(t_last).velocity - v_last).norm(), 0.0, 0.05);  // converged
+  for (int k = 1; k <= 18; ++k) {  // 0.9 s without a detection, propagated at every frame
+    const double t = t_last + k * dt;
+    propagated.predict(t);
+    const TrackEstimate ep = propagated.estimate(t + 0.02), eu = untouched.estimate(t + 0.02);
+    ASSERT_TRUE(ep.valid && eu.valid);
+    EXPECT_NEAR((ep.position - eu.position).norm(), 0.0, 1e-9) << "t = " << t;
+    EXPECT_NEAR((ep.velocity - eu.velocity).norm(), 0.0, 1e-9) << "t = " << t;
+  }
+  // the rule itself: acceleration for 0.3 s, then constant velocity
+  const Eigen::Vector3d v_coast = v_last + a * 0.3;
+  EXPECT_NEAR((propagated.estimate(t_last + 0.5).velocity - v_coast).norm(), 0.0, 0.05);
+  EXPECT_NEAR((propagated.estimate(t_last + 0.9).velocity - v_coast).norm(), 0.0, 0.05);
+  const Eigen::Vector3d p_coast = truth(t_last) + v_last * 0.9 + a * 0.3 * (0.9 - 0.15);
+  EXPECT_NEAR((propagated.estimate(t_last + 0.9).position - p_coast).norm(), 0.0, 0.05);
+  // the next measurement is applied from the propagated state as usual
+  EXPECT_TRUE(propagated.update(t_last + 0.95, p_coast + v_coast * 0.05, R));
+}

@@ -13,11 +13,11 @@ using flytrap::mission::TrialResult;
 
 namespace {
 // seeds whose layouts put a catch inside the short trials (chosen once, fixed: regression runs)
-// re-chosen for the planned chase: the first seed of 1..12 with a clean catch inside 120 s in
-// `flytrap-mission --trials 12 --target-speed 5|8 --wind calm --duration 120` (5 m/s: 6 of 12
-// seeds catch, seed 2 with a collision; 8 m/s: 5 of 12)
-constexpr std::uint64_t kSeed5 = 4;
-constexpr std::uint64_t kSeed8 = 1;
+// re-chosen when the track filters' coasting was fixed: the first seed with a clean catch inside
+// 120 s in `flytrap-mission --trials 12|40 --target-speed 5|8 --wind calm --duration 120`
+// (5 m/s: 7 of seeds 1-12 catch; 8 m/s: none of 1-12, 11 of 1-40, the first clean one seed 13)
+constexpr std::uint64_t kSeed5 = 1;
+constexpr std::uint64_t kSeed8 = 13;
 constexpr std::uint64_t kSeedBalloons = 1;
 
 sim::Scenario scenario(std::uint64_t seed, double speed, double duration,

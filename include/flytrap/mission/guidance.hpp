@@ -458,8 +458,14 @@ class Guidance {
     return g;
   }
 
+  /// FOLLOW_SHORT_RANGE: the follow pose, with the target's horizontal acceleration fed forward
+  /// but not its vertical one. The figure eight's vertical acceleration is small, the estimate's
+  /// is the noisiest component (box ranging along an upward ray), and fed forward it lifted the
+  /// vehicle into the target after missed attempts (collisions 15 -> 6 in 200 trials, 6 and 8 m/s).
   [[nodiscard]] Goal follow_short_range(const GuidanceInput& in) const {
-    return follow_short_goal(in, s_);
+    Goal g = follow_short_goal(in, s_);
+    g.acceleration.z() = 0.0;
+    return g;
   }
 
   /// DELIVER: to the delivery zone at a moderate speed and altitude.

@@ -41,15 +41,20 @@ class TrackFilter {
   }
   [[nodiscard]] bool initialised() const { return initialised_; }
 
-  /// Propagate to time t (no-op before the first measurement or for t <= filter time).
+  /// Propagate to time t (no-op before the first measurement or for t <= filter time). The
+  /// acceleration is integrated only up to `accel_horizon` after the last update, the coasting
+  /// rule of estimate(): propagating between measurements (the mission does it every frame, for
+  /// association) must not extrapolate a stale acceleration, and predict(t1) then estimate(t2)
+  /// gives the same mean as estimate(t2) alone.
   void predict(double t) {
     if (!initialised_ || !(t > t_)) return;
     const double dt = t - t_;
+    const double ta = accel_time(dt);
     Mat9 F = Mat9::Identity();
     const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
     F.block<3, 3>(0, 3) = dt * I;
-    F.block<3, 3>(0, 6) = 0.5 * dt * dt * I;
-    F.block<3, 3>(3, 6) = dt * I;
+    F.block<3, 3>(0, 6) = ta * (dt - 0.5 * ta) * I;
+    F.block<3, 3>(3, 6) = ta * I;
     const double d2 = dt * dt, d3 = d2 * dt, d4 = d3 * dt, d5 = d4 * dt;
     Eigen::Matrix3d q;
     q << d5 / 20, d4 / 8, d3 / 6, d4 / 8, d3 / 3, d2 / 2, d3 / 6, d2 / 2, dt;
@@ -95,8 +100,8 @@ class TrackFilter {
     TrackEstimate e;
     if (!initialised_) return e;
     const double tau = std::max(0.0, t - t_);
-    // the acceleration is trusted for `accel_horizon` seconds of coasting, then held at zero
-    const double ta = std::min(tau, s_.accel_horizon);
+    // the acceleration is trusted for `accel_horizon` seconds after the last update, then held at zero
+    const double ta = accel_time(tau);
     e.position = x_.segment<3>(0) + x_.segment<3>(3) * tau + 0.5 * x_.segment<3>(6) * ta * (2 * tau - ta);
     e.velocity = x_.segment<3>(3) + x_.segment<3>(6) * ta;
     e.acceleration = x_.segment<3>(6);
@@ -111,6 +116,10 @@ class TrackFilter {
   [[nodiscard]] long updates() const { return updates_; }
 
  private:
+  /// Of the next tau seconds from the filter time, how long the acceleration is still integrated.
+  [[nodiscard]] double accel_time(double tau) const {
+    return std::clamp(last_update_ + s_.accel_horizon - t_, 0.0, tau);
+  }
   void start(double t, const Eigen::Vector3d& z, const Eigen::Matrix3d& R) {
     x_.setZero();
     x_.head<3>() = z;
