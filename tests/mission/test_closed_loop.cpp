@@ -13,11 +13,12 @@ using flytrap::mission::TrialResult;
 
 namespace {
 // seeds whose layouts put a catch inside the short trials (chosen once, fixed: regression runs)
-// re-chosen when the track filters' coasting was fixed: the first seed with a clean catch inside
-// 120 s in `flytrap-mission --trials 12|40 --target-speed 5|8 --wind calm --duration 120`
-// (5 m/s: 7 of seeds 1-12 catch; 8 m/s: none of 1-12, 11 of 1-40, the first clean one seed 13)
-constexpr std::uint64_t kSeed5 = 1;
-constexpr std::uint64_t kSeed8 = 13;
+// re-chosen when the behaviour changes (last: the coasting keep-out, TargetKeepOut): the first
+// seed with a clean catch inside 120 s in
+// `flytrap-mission --trials 12|40 --target-speed 5|8 --wind calm --duration 120`
+// (5 m/s: 3 of seeds 1-12 catch, the first seed 7; 8 m/s: 11 of seeds 1-40, the first seed 6)
+constexpr std::uint64_t kSeed5 = 7;
+constexpr std::uint64_t kSeed8 = 6;
 constexpr std::uint64_t kSeedBalloons = 1;
 
 sim::Scenario scenario(std::uint64_t seed, double speed, double duration,
@@ -135,7 +136,7 @@ MissionSettings intercept_settings() {
   ms.end_at_catch = true;
   return ms;
 }
-constexpr std::uint64_t kSeedIntercept8 = 4;  // caught by the intercept in the 10-seed campaign (fixed)
+constexpr std::uint64_t kSeedIntercept8 = 3;  // the first of seeds 1-12 the intercept catches (re-chosen with TargetKeepOut)
 }  // namespace
 
 // Measured: ~30-50 % of 8 m/s light-wind trials end in a catch within the 110 s ball time (see

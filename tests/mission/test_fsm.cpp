@@ -241,12 +241,20 @@ TEST(Search, SemiEllipseNearTheLongBorderAtLowAltitude) {
   EXPECT_FALSE(SearchPattern(arena, bad).validate().ok());
 }
 
-TEST(GuidanceTest, FollowLongRangeStepsFiveMetresInXY) {
+namespace {
+struct GuidanceRig {  // the guidance with default settings over the default arena
   Arena arena;
-  SearchPattern sp(arena, {});
+  SearchPattern sp{arena, {}};
   GuidanceSettings gs;
   ChaseStrategy chase;
-  Guidance g(gs, sp, chase);
+  Guidance g{gs, sp, chase};
+};
+}  // namespace
+
+TEST(GuidanceTest, FollowLongRangeStepsFiveMetresInXY) {
+  GuidanceRig rig;
+  const GuidanceSettings& gs = rig.gs;
+  const Guidance& g = rig.g;
   GuidanceInput in;
   in.position = {0, 0, 3};
   const Goal goal = g.follow_long_range(in, Eigen::Vector3d(30, 40, 12));
@@ -258,11 +266,9 @@ TEST(GuidanceTest, FollowLongRangeStepsFiveMetresInXY) {
 }
 
 TEST(GuidanceTest, FollowShortRangeKeepsStandoffBehindAndBelow) {
-  Arena arena;
-  SearchPattern sp(arena, {});
-  GuidanceSettings gs;
-  ChaseStrategy chase;
-  Guidance g(gs, sp, chase);
+  GuidanceRig rig;
+  const GuidanceSettings& gs = rig.gs;
+  const Guidance& g = rig.g;
   GuidanceInput in;
   in.position = {0, 0, 5};
   in.target.valid = true;
@@ -277,6 +283,30 @@ TEST(GuidanceTest, FollowShortRangeKeepsStandoffBehindAndBelow) {
   EXPECT_GT(goal.max_speed, 6.0 + 2.9);                      // far: fast
   in.position = {17, 0, 10};                                 // 3 m away: slow-down
   EXPECT_NEAR(g.follow_short_range(in).max_speed, 6.0 + gs.closing_speed_near, 1e-9);
+}
+
+TEST(GuidanceTest, FollowShortRangeFeedsForwardNoVerticalAccelerationAndHoldsWhenBothTracksAreLost) {
+  const GuidanceRig rig;
+  GuidanceInput in;
+  in.position = {10, 0, 8};
+  in.velocity = {7, 1, 0.5};
+  in.target.valid = true;
+  in.target.position = {20, 0, 12};
+  in.target.velocity = {6, 0, 0};
+  // the estimate's vertical acceleration is its noisiest component (after a missed pass it lifted
+  // the vertical reference into the target's body): only the horizontal part is fed forward
+  in.target.acceleration = {1.0, -2.0, 4.0};
+  const Goal goal = rig.g.follow_short_range(in);
+  EXPECT_EQ(goal.acceleration, Eigen::Vector3d(1.0, -2.0, 0.0));
+  // both tracks invalid: an invalid track's position (here 6 m above) is no goal; hold the
+  // altitude and coast on horizontally
+  in.target.valid = false;
+  in.target.position = {12, 0, 14};
+  const Goal hold = rig.g.follow_short_range(in);
+  EXPECT_EQ(hold.position, in.position);
+  EXPECT_EQ(hold.velocity, Eigen::Vector3d(7, 1, 0));
+  EXPECT_EQ(hold.acceleration, Eigen::Vector3d::Zero());
+  EXPECT_GE(hold.max_speed, in.velocity.norm());
 }
 
 TEST(ReferenceTest, TracksAConstantVelocityGoalWithoutLag) {
@@ -324,6 +354,61 @@ TEST(GuidanceTest, ReferenceCapsAreWithinTheTiltLimit) {
   in.ball.position = in.target.position - Eigen::Vector3d(0, 0, gs.tether_length);
   in.position = in.ball.position - Eigen::Vector3d(5, 0, 2);
   EXPECT_EQ(follow_short_goal(in, gs).max_accel, gs.ref_accel_fast);
+}
+
+TEST(KeepOutTest, HoldsTheLastReliableHeightWhileTheEstimateCoasts) {
+  // The collisions examined all came 0.5-2 s after a missed pass: the target out of view, its
+  // coasting estimate drifting upwards, and the keep-out (then only for sigma < 1 m) letting go.
+  TargetKeepOut k({.radius = 3.85, .below = 1.3, .memory = 2.0});
+  const double floor = 2.0;
+  TrackEstimate te;
+  te.valid = true;
+  te.position = {50, 20, 12};
+  te.velocity = {8, 0, 0};
+  te.position_sigma = 0.3;
+  const Eigen::Vector3d under(50.5, 20, 10);
+  EXPECT_DOUBLE_EQ(k.ceiling(0.0, te, under, floor), 12 - 1.3);
+  EXPECT_EQ(k.ceiling(0.0, te, Eigen::Vector3d(55, 20, 10), floor), TargetKeepOut::kNone);  // 5 m off
+  // out of view: sigma grows past 1 m and the estimate drifts up 3 m; the ceiling stays
+  te.position_sigma = 1.5;
+  te.position = {50 + 8 * 1.0, 20, 15};
+  EXPECT_DOUBLE_EQ(k.ceiling(1.0, te, Eigen::Vector3d(58, 20, 10), floor), 12 - 1.3);
+  // a coasting estimate lower than the last reliable one is taken as it is
+  te.position.z() = 11.0;
+  EXPECT_DOUBLE_EQ(k.ceiling(1.0, te, Eigen::Vector3d(58, 20, 10), floor), 11 - 1.3);
+  // track dropped: the last reliable position moved on at its velocity, horizontally
+  TrackEstimate lost;
+  EXPECT_DOUBLE_EQ(k.ceiling(1.5, lost, Eigen::Vector3d(62, 20, 10), floor), 12 - 1.3);
+  EXPECT_EQ(k.ceiling(1.5, lost, under, floor), TargetKeepOut::kNone);  // 12 m behind it by now
+  EXPECT_NEAR(k.target().x(), 62, 1e-12);
+  // the memory runs out
+  EXPECT_EQ(k.ceiling(2.1, lost, Eigen::Vector3d(66.8, 20, 10), floor), TargetKeepOut::kNone);
+}
+
+TEST(KeepOutTest, MovesWithTheLastReliableVerticalVelocityAndIgnoresABogusLowTarget) {
+  TargetKeepOut k({.radius = 3.85, .below = 1.3, .memory = 2.0});
+  TrackEstimate te;
+  te.valid = true;
+  te.position = {50, 20, 12};
+  te.velocity = {0, 0, -1.0};  // descending at 1 m/s when last seen well
+  te.position_sigma = 0.3;
+  const Eigen::Vector3d under(50, 20, 9);
+  EXPECT_DOUBLE_EQ(k.ceiling(0.0, te, under, 2.0), 12 - 1.3);
+  te.position_sigma = 2.0;
+  te.position.z() = 13.0;  // coasting estimate drifted up
+  EXPECT_NEAR(k.ceiling(1.5, te, under, 2.0), 12 - 1.5 - 1.3, 1e-12);
+  // climbing at 1 m/s when last seen well: the ceiling rises with it, not with the drift
+  te.position_sigma = 0.3;
+  te.position.z() = 12.0;
+  te.velocity.z() = 1.0;
+  EXPECT_DOUBLE_EQ(k.ceiling(3.0, te, under, 2.0), 12 - 1.3);
+  te.position_sigma = 2.0;
+  te.position.z() = 16.0;
+  EXPECT_NEAR(k.ceiling(4.0, te, under, 2.0), 12 + 1.0 - 1.3, 1e-12);
+  // a reliable but implausibly low target would press the vehicle into the floor: ignored
+  te.position_sigma = 0.3;
+  te.position.z() = 3.5;
+  EXPECT_EQ(k.ceiling(5.0, te, under, 2.0), TargetKeepOut::kNone);
 }
 
 // ---- the chase (ChaseStrategy): a planned approach relative to the ball ---------------------

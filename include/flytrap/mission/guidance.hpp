@@ -71,6 +71,60 @@ struct Goal {
   Eigen::Vector3d box_max = Eigen::Vector3d::Constant(1e9);
 };
 
+/// The keep-out of the target's body: while the vehicle is near the target horizontally, the
+/// top of its goal box is held `below` under the target.
+///
+/// A reliable estimate (sigma < 1 m) is used as it is and remembered. When the estimate stops
+/// being reliable, typically out of view just after a missed pass, its coasting height drifts
+/// (meters in a second or two, upward in every collision examined) while its horizontal position
+/// stays usable. For `memory` seconds the keep-out then takes the coasting estimate's horizontal
+/// position (or, once the track is dropped, the last reliable one moved on at its velocity) at no
+/// more than the last reliable height moved on at the last reliable vertical velocity, and the
+/// radius grows with the age (the target may be turning). A target whose keep-out would press
+/// the vehicle to within 1 m of the floor is ignored: a bogus low estimate must not push it down.
+class TargetKeepOut {
+ public:
+  struct Settings {
+    double radius = 3.85;  ///< horizontal distance within which it applies [m]
+    double below = 1.3;    ///< the CoM stays this far below the target [m]
+    double memory = 2.0;   ///< hold after the last reliable estimate [s]
+    double spread = 3.0;   ///< the radius grows by spread age^2 / 2 meanwhile (the target turns) [m/s^2]
+  };
+  TargetKeepOut() = default;
+  explicit TargetKeepOut(const Settings& s) : s_(s) {}
+
+  /// The highest the vehicle at `own` may go at time t (+inf: no constraint); `floor` is the
+  /// goal box's bottom. Call it at every replan: it remembers the last reliable estimate.
+  [[nodiscard]] double ceiling(double t, const TrackEstimate& te, const Eigen::Vector3d& own, double floor) {
+    if (te.valid && te.position_sigma < 1.0) {
+      t_ = t;
+      reliable_ = target_ = te.position;
+      velocity_ = te.velocity;
+      set_ = true;
+    } else {
+      const double age = t - t_;
+      if (!set_ || age > s_.memory) return kNone;
+      target_ = te.valid ? te.position : Eigen::Vector3d(reliable_ + velocity_ * age);
+      target_.z() = std::min(target_.z(), reliable_.z() + velocity_.z() * age);
+    }
+    const double age = t - t_, radius = s_.radius + 0.5 * s_.spread * age * age;
+    const double top = target_.z() - s_.below;
+    if (top <= floor + 1.0 || (target_ - own).head<2>().norm() >= radius) return kNone;
+    return top;
+  }
+  /// Where the last ceiling() took the target to be.
+  [[nodiscard]] const Eigen::Vector3d& target() const { return target_; }
+
+  static constexpr double kNone = 1e9;
+
+ private:
+  Settings s_;
+  bool set_ = false;
+  double t_ = -1e9;
+  Eigen::Vector3d reliable_ = Eigen::Vector3d::Zero(), velocity_ = Eigen::Vector3d::Zero(),
+                  target_ = Eigen::Vector3d::Zero();
+};
+
 struct GuidanceSettings {
   // vehicle
   double gripper_height = 0.35;  ///< gripper cage centre above the CoM [m] (body z)
@@ -463,6 +517,20 @@ class Guidance {
   /// is the noisiest component (box ranging along an upward ray), and fed forward it lifted the
   /// vehicle into the target after missed attempts (collisions 15 -> 6 in 200 trials, 6 and 8 m/s).
   [[nodiscard]] Goal follow_short_range(const GuidanceInput& in) const {
+    if (!in.ball.valid && !in.target.valid) {
+      // both tracks lost (until DETECTION_LOST ends the state): an invalid track's position is
+      // no place to go (a restarted track or a long coast; one such goal was 4 m above the
+      // target): hold the altitude and coast on horizontally
+      Goal g;
+      g.position = in.position;
+      g.velocity = Eigen::Vector3d(in.velocity.x(), in.velocity.y(), 0.0);
+      g.yaw = in.yaw;
+      g.max_speed = std::max(in.velocity.norm(), 1.0);
+      g.max_accel = s_.ref_accel_fast;
+      g.stiffness = 1.2;
+      g.control = ControlProfile::Aggressive;
+      return g;
+    }
     Goal g = follow_short_goal(in, s_);
     g.acceleration.z() = 0.0;
     return g;

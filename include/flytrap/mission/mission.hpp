@@ -63,8 +63,12 @@ struct MissionSettings {
   double landing_reserve = 40.0;      ///< time kept for delivering and landing [s]
   double takeoff_altitude_tolerance = 0.5;
   double geofence_margin = 2.0;       ///< the reference keeps this far inside the geofence [m]
+  /// the target keep-out (TargetKeepOut, guidance.hpp): within hull + body + this + 1 m of the
+  /// target horizontally, the CoM stays target_keepout_below under it, for target_keepout_memory
+  /// seconds after the last reliable estimate
   double target_keepout = 1.0;        ///< horizontal margin around the target's body [m]
-  double target_keepout_below = 1.3;  ///< ... inside which the CoM stays this far below it [m]
+  double target_keepout_below = 1.3;  ///< [m]
+  double target_keepout_memory = 2.0; ///< [s]
   GuidanceSettings guidance;
   SearchSettings search;
   EventSettings events;
@@ -102,6 +106,9 @@ struct MissionSettings {
     if (!(guidance.ref_accel_fast > 0.5 && guidance.ref_accel_catch > 0.5))
       return Result::error(Status::InvalidInput, "mission.guidance: ref_accel_fast and ref_accel_catch must be > 0.5 m/s^2");
     if (!(max_wall_s > 0)) return Result::error(Status::InvalidInput, "mission.max_wall_s must be > 0");
+    if (!(target_keepout >= 0 && target_keepout_below >= 0 && target_keepout_memory >= 0))
+      return Result::error(Status::InvalidInput,
+                           "mission: target_keepout, target_keepout_below and target_keepout_memory must be >= 0");
     return Result::success();
   }
 };
@@ -119,6 +126,9 @@ struct LogSample {
   Eigen::Vector3d target = Eigen::Vector3d::Zero();
   Eigen::Vector3d ball = Eigen::Vector3d::Zero();
   Eigen::Vector3d ball_estimate = Eigen::Vector3d::Zero();
+  Eigen::Vector3d target_estimate = Eigen::Vector3d::Constant(NAN);  ///< NaN while the track is invalid
+  double target_estimate_sigma = NAN;
+  double ceiling = NAN;  ///< the goal box's top (the target keep-out lowers it) [m]
   bool ball_estimate_valid = false;
   double ball_estimate_age = 0;  ///< time since the ball filter's last update [s]
   double ball_distance = 0;    ///< ball centre to cage centre [m] (truth)
@@ -267,6 +277,9 @@ class MissionRunner {
     ctx_.ball_deadline_s = ms.task == Task::Both ? std::min(limit, 0.6 * sc.duration) : limit;
     events_ = EventGenerator(ms.events);
     target_ = detail::TrackFilter(ms.target_filter);
+    keepout_ = TargetKeepOut({.radius = sc.interceptor.hull_radius + sc.target.body_radius + ms.target_keepout + 1.0,
+                              .below = ms.target_keepout_below,
+                              .memory = ms.target_keepout_memory});
     ball_ = detail::TrackFilter(ms.ball_filter);
     detail::PendulumBallFilterSettings ps = ms.ball_pendulum;
     ps.tether_length = sc.ball.tether_length;
@@ -787,13 +800,8 @@ class MissionRunner {
     g.box_max = Eigen::Vector3d(sc_.arena.size.x() - m, sc_.arena.size.y() - m, sc_.arena.size.z() - m);
     if (s == State::START_STATE || s == State::TAKE_OFF) g.box_min.z() = -1.0;
     // keep-out of the target's body: near it (horizontally), stay well below it
-    // (only for a well-tracked target above the floor: a bogus low estimate must not push down)
-    if (in.target.valid && in.target.position_sigma < 1.0 && !world_.ball_caught() &&
-        in.target.position.z() - ms_.target_keepout_below > g.box_min.z() + 1.0) {
-      const double near = sc_.interceptor.hull_radius + sc_.target.body_radius + ms_.target_keepout;
-      if ((in.target.position - own_p_).head<2>().norm() < near + 1.0)
-        g.box_max.z() = std::min(g.box_max.z(), in.target.position.z() - ms_.target_keepout_below);
-    }
+    if (const double top = keepout_.ceiling(t, in.target, own_p_, g.box_min.z()); !world_.ball_caught())
+      g.box_max.z() = std::min(g.box_max.z(), top);
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;
     if (s == State::SEARCH) search_clock_ += replan_every_ * dt_;
@@ -891,6 +899,11 @@ class MissionRunner {
       s.reference = last_ref_;
       s.reference_velocity = last_ref_v_;
       s.goal = goal_.position;
+      s.ceiling = goal_.box_max.z();
+      if (const TrackEstimate te = target_.estimate(t); te.valid) {
+        s.target_estimate = te.position;
+        s.target_estimate_sigma = te.position_sigma;
+      }
       s.target = world_.target().position;
       s.ball = world_.ball().position;
       const TrackEstimate be = ball_estimate(t);
@@ -962,6 +975,7 @@ class MissionRunner {
   FsmContext ctx_;
   EventGenerator events_;
   detail::TrackFilter target_, ball_;
+  TargetKeepOut keepout_;
   detail::PendulumBallFilter ball_pendulum_;
   detail::PositionController controller_;
   std::unique_ptr<nmpc::NmpcController> nmpc_;
