@@ -12,4 +12,9 @@ if(FLYTRAP_BUILD_TESTS)
   add_test(NAME example_flytrap_mission_bad_scenario
            COMMAND flytrap_mission --scenario ${CMAKE_CURRENT_SOURCE_DIR}/../scenarios/does_not_exist.json)
   set_tests_properties(example_flytrap_mission_bad_scenario PROPERTIES LABELS example WILL_FAIL TRUE)
+  # the campaign's --json keys and the --out CSV columns and plots, as documented
+  add_test(NAME example_flytrap_mission_outputs
+           COMMAND ${CMAKE_COMMAND} -DAPP=$<TARGET_FILE:flytrap_mission> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/check_outputs
+                   -P ${CMAKE_CURRENT_SOURCE_DIR}/check_outputs.cmake)
+  set_tests_properties(example_flytrap_mission_outputs PROPERTIES LABELS example TIMEOUT 120)
 endif()

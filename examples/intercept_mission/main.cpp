@@ -314,7 +314,10 @@ set title "Controller (NMPC) time per call"
 set xlabel "t [s]"; set ylabel "[us]"
 plot f u 1:21 w l lw 1 lc rgb "#d55e00" t "solve time"
 # interception (the catch attempts): fitted figure eight, predicted and actual ball, planned and
-# flown path; CATCH_BALL samples only (state_id 5) for the planned / flown / predicted curves
+# flown path; CATCH_BALL samples only (state_id 5) for the planned / flown / predicted curves.
+# The app sets attempts=0 for a run without any (these plots would have no points).
+if (!exists("attempts")) attempts = 1
+if (attempts > 0) {
 c = dir."/curve.csv"
 set output dir."/intercept_top.png"
 set title "Interception, top view: fitted curve, predicted vs actual ball, planned vs flown (catch attempts)"
@@ -335,6 +338,7 @@ plot f u 1:($3==5?$16:1/0) w l lw 2 lc rgb "#e69f00" t "ball z (actual)", \
      f u 1:($3==5?$31+0.30:1/0) w l lw 2 dt 2 lc rgb "#009e73" t "planned gripper z", \
      f u 1:($3==5?$6+0.30:1/0) w l lw 2 lc rgb "#0072b2" t "flown gripper z", \
      f u 1:($3==5?$19:1/0) axes x1y2 w l lw 1 lc rgb "#000000" t "ball - gripper distance"
+}
 )GP";
 
 bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err) {
@@ -390,7 +394,9 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
     std::ofstream g(dir + "/plot_mission.gp");
     g << kPlotScript;
   }
-  const std::string cmd = "gnuplot -e \"dir='" + dir + "'\" \"" + dir + "/plot_mission.gp\" 2>" + dir + "/gnuplot.log";
+  const bool any_attempt = std::any_of(L.begin(), L.end(), [](const auto& s) { return s.state == mission::State::CATCH_BALL; });
+  const std::string cmd = "gnuplot -e \"dir='" + dir + "'; attempts=" + (any_attempt ? "1" : "0") + "\" \"" + dir +
+                          "/plot_mission.gp\" 2>" + dir + "/gnuplot.log";
   if (std::system(cmd.c_str()) != 0) {
     err = "gnuplot failed (see " + dir + "/gnuplot.log); the CSV log is written";
     return false;

@@ -411,6 +411,34 @@ TEST(KeepOutTest, MovesWithTheLastReliableVerticalVelocityAndIgnoresABogusLowTar
   EXPECT_EQ(k.ceiling(5.0, te, under, 2.0), TargetKeepOut::kNone);
 }
 
+TEST(KeepOutTest, LetsTheCageReachAWindSwungBallDuringACatchButNotTheTarget) {
+  // Through CATCH_BALL the 1.3 m ceiling capped the sweep through a ball swung up by the wind
+  // (catches 145 -> 104 of 300 at 6 m/s in moderate wind); for_catch lets the cage reach
+  // catch_rise above the ball, and keeps the CoM catch_below under the target.
+  TargetKeepOut k({.radius = 3.85, .below = 1.3, .memory = 2.0, .catch_rise = 0.5, .catch_below = 0.725});
+  TrackEstimate te;
+  te.valid = true;
+  te.position = {50, 20, 12};
+  te.position_sigma = 0.3;
+  const Eigen::Vector3d under(50, 20, 10);
+  const double top = k.ceiling(0.0, te, under, 2.0), grip = 0.35;
+  ASSERT_DOUBLE_EQ(top, 12 - 1.3);
+  TrackEstimate ball;
+  ball.valid = true;
+  ball.position = {50.3, 20, 12 - 1.45 + 0.3};  // swung 0.3 m up
+  EXPECT_DOUBLE_EQ(k.for_catch(top, ball, grip), ball.position.z() - grip + 0.5);
+  // a ball hanging low is reached under the plain ceiling: unchanged
+  ball.position.z() = 12 - 1.45 - 0.4;
+  EXPECT_DOUBLE_EQ(k.for_catch(top, ball, grip), top);
+  // a bogus high ball estimate does not lift the vehicle into the target
+  ball.position.z() = 12.2;
+  EXPECT_DOUBLE_EQ(k.for_catch(top, ball, grip), 12 - 0.725);
+  // no ceiling, or no ball estimate: nothing to relax
+  EXPECT_EQ(k.for_catch(TargetKeepOut::kNone, ball, grip), TargetKeepOut::kNone);
+  ball.valid = false;
+  EXPECT_DOUBLE_EQ(k.for_catch(top, ball, grip), top);
+}
+
 // ---- the chase (ChaseStrategy): a planned approach relative to the ball ---------------------
 TEST(CatchPlanTest, QuinticMeetsItsBoundaryConditions) {
   const Eigen::Vector3d p0(-4, 0.3, -1.2), v0(0.5, -0.2, 0.1), a0(0.2, 0, -0.3);

@@ -89,11 +89,17 @@ class TargetKeepOut {
     double below = 1.3;    ///< the CoM stays this far below the target [m]
     double memory = 2.0;   ///< hold after the last reliable estimate [s]
     double spread = 3.0;   ///< the radius grows by spread age^2 / 2 meanwhile (the target turns) [m/s^2]
+    /// During a catch (for_catch) the cage may rise this far above the ball estimate: the chase's
+    /// sweep climbs through the ball, and a wind-swung ball rides high under the target [m].
+    double catch_rise = 0.5;
+    /// ... but the CoM never comes closer than this under the target (hull and body in contact
+    /// at (hull_height + body_height) / 2, plus a margin) [m]
+    double catch_below = 0.725;
   };
   TargetKeepOut() = default;
   explicit TargetKeepOut(const Settings& s) : s_(s) {}
 
-  /// The highest the vehicle at `own` may go at time t (+inf: no constraint); `floor` is the
+  /// The highest the vehicle at `own` may go at time t (kNone: no constraint); `floor` is the
   /// goal box's bottom. Call it at every replan: it remembers the last reliable estimate.
   [[nodiscard]] double ceiling(double t, const TrackEstimate& te, const Eigen::Vector3d& own, double floor) {
     if (te.valid && te.position_sigma < 1.0) {
@@ -111,6 +117,15 @@ class TargetKeepOut {
     const double top = target_.z() - s_.below;
     if (top <= floor + 1.0 || (target_ - own).head<2>().norm() >= radius) return kNone;
     return top;
+  }
+  /// The ceiling `top` (from ceiling()) relaxed for a catch: `below` under the target caps the
+  /// climb through a ball that hangs less than below + gripper height under it (the wind swings it
+  /// up), so the cage may reach catch_rise above the ball estimate, never closer than catch_below
+  /// to the target. With a ceiling of `below` through the catch too, 104 of 300 chase trials at
+  /// 6 m/s in moderate wind caught, with this 133 (docs/results.md).
+  [[nodiscard]] double for_catch(double top, const TrackEstimate& ball, double gripper_height) const {
+    if (top >= kNone || !ball.valid) return top;
+    return std::max(top, std::min(ball.position.z() - gripper_height + s_.catch_rise, target_.z() - s_.catch_below));
   }
   /// Where the last ceiling() took the target to be.
   [[nodiscard]] const Eigen::Vector3d& target() const { return target_; }

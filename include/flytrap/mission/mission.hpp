@@ -279,7 +279,8 @@ class MissionRunner {
     target_ = detail::TrackFilter(ms.target_filter);
     keepout_ = TargetKeepOut({.radius = sc.interceptor.hull_radius + sc.target.body_radius + ms.target_keepout + 1.0,
                               .below = ms.target_keepout_below,
-                              .memory = ms.target_keepout_memory});
+                              .memory = ms.target_keepout_memory,
+                              .catch_below = 0.5 * (sc.interceptor.hull_height + sc.target.body_height) + 0.35});
     ball_ = detail::TrackFilter(ms.ball_filter);
     detail::PendulumBallFilterSettings ps = ms.ball_pendulum;
     ps.tether_length = sc.ball.tether_length;
@@ -800,8 +801,9 @@ class MissionRunner {
     g.box_max = Eigen::Vector3d(sc_.arena.size.x() - m, sc_.arena.size.y() - m, sc_.arena.size.z() - m);
     if (s == State::START_STATE || s == State::TAKE_OFF) g.box_min.z() = -1.0;
     // keep-out of the target's body: near it (horizontally), stay well below it
-    if (const double top = keepout_.ceiling(t, in.target, own_p_, g.box_min.z()); !world_.ball_caught())
-      g.box_max.z() = std::min(g.box_max.z(), top);
+    double top = keepout_.ceiling(t, in.target, own_p_, g.box_min.z());
+    if (s == State::CATCH_BALL) top = keepout_.for_catch(top, in.ball, ms_.guidance.gripper_height);
+    if (!world_.ball_caught()) g.box_max.z() = std::min(g.box_max.z(), top);
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;
     if (s == State::SEARCH) search_clock_ += replan_every_ * dt_;
@@ -857,7 +859,7 @@ class MissionRunner {
         break;
       }
       case GimbalMode::TrackTarget:
-        if (te.valid) cmd_.gimbal = point_gimbal_at(cam, 0.5 * (te.position + ball_or_target(guidance_input(t), ms_.guidance).position));
+        if (te.valid) cmd_.gimbal = point_gimbal_at(cam, 0.5 * (te.position + ball_or_target({.target = te, .ball = be}, ms_.guidance).position));
         else if (has_uav_detection_) cmd_.gimbal = point_gimbal_at(cam, last_uav_detection_);
         break;
       case GimbalMode::TrackBall:
