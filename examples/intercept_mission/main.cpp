@@ -62,7 +62,8 @@ void usage(FILE* f) {
                "  --seed N          seed of the (first) trial (default 1 or the scenario's)\n"
                "  --target-speed V  target speed for the whole trial [m/s] (default: the scenario's 8 then 5)\n"
                "  --wind W          calm | light | moderate (default: the scenario's)\n"
-               "  --duration S      trial length in simulated seconds (default 300)\n"
+               "  --duration S      trial length in simulated seconds (default 300; the last 40 s are\n"
+               "                    kept for delivering and landing)\n"
                "  --task T          ball | balloons | both (default ball)\n"
                "  --trials N        Monte Carlo campaign of N seeded trials (seeds seed .. seed+N-1)\n"
                "  --jobs J          parallel worker threads for the campaign (default 1)\n"
@@ -465,6 +466,11 @@ int main(int argc, char** argv) {
   ms.strategy = o.strategy == "intercept" ? mission::InterceptStrategy::Intercept : mission::InterceptStrategy::Chase;
   ms.ball_model = o.ball_model == "point" ? mission::BallModel::ConstantAcceleration : mission::BallModel::Pendulum;
   ms.end_at_catch = o.end_at_catch;
+  if (sc.duration <= ms.landing_reserve)
+    std::fprintf(stderr,
+                 "flytrap-mission: warning: a %g s trial leaves no time for the task: the last %g s "
+                 "(landing_reserve) are kept for delivering and landing, so the vehicle lands at once\n",
+                 sc.duration, ms.landing_reserve);
 
   if (o.trials == 1) {
     auto runner = std::make_unique<MissionRunner>();

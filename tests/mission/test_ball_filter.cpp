@@ -3,19 +3,25 @@
 // under a carrier flying the Challenge 1 speeds through a straight and a hard turn, measured as
 // the mission measures it: box ranging from a follower behind and below (12 % of the range along
 // the ray, ~2 cm across), 20 Hz, seeded. Compared with the constant-acceleration point filter the
-// mission used before (detail::TrackFilter, jerk density 8) on the same measurements.
+// mission used before (detail::TrackFilter, jerk density 8) on the same measurements. Then
+// what makes a track's sigma honest: the TrackFilter's coasting covariance in a turn, and the
+// box ranging's covariance against the simulator's detector.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <vector>
 
 #include "support/alloc_guard.hpp"
+#include "flytrap/mission/detail/detection_ranging.hpp"
 #include "flytrap/mission/detail/pendulum_ball_filter.hpp"
 #include "flytrap/mission/detail/track_filter.hpp"
 #include "flytrap/sim/ball.hpp"
+#include "flytrap/sim/detector.hpp"
 
 using namespace flytrap;
 using flytrap::mission::TrackEstimate;
@@ -237,4 +243,102 @@ TEST(TrackFilter, PropagatingWithoutMeasurementsKeepsTheCoastingRule) {
   EXPECT_NEAR((propagated.estimate(t_last + 0.9).position - p_coast).norm(), 0.0, 0.05);
   // the next measurement is applied from the propagated state as usual
   EXPECT_TRUE(propagated.update(t_last + 0.95, p_coast + v_coast * 0.05, R));
+}
+
+// The coasting covariance is honest when the measurements' is: the target filter as the mission
+// sets it up (white jerk q = 4) tracks the carrier through the straight and the 15 m turn
+// (4.3 m/s^2) from box-ranged detections at 20 Hz whose covariance is their true one, then loses
+// them for 0.9 s, starting every 0.25 s along the run. Over the coast (the acceleration held
+// 0.3 s, then the velocity) the error norm exceeds 3 sigma (sigma = the largest axis) in at
+// most 2 % of the samples (a 3-D Gaussian with every axis at sigma: 2.9 %; measured 0.2 %), and
+// the median error is more than a fifth of sigma (measured 0.87): not uselessly pessimistic.
+// The mission's tracks ran metres off at sigma < 1 m because their measurement covariance was
+// too small (DetectionRanging below), not because of the coasting rule.
+TEST(TrackFilter, CoastingSigmaCoversTheErrorInATurn) {
+  std::mt19937 rng(7);
+  std::normal_distribution<double> n01;
+  std::vector<double> ratio;
+  int outside = 0;
+  for (double t_loss = 6.0; t_loss < 19.0; t_loss += 0.25) {
+    TrackFilter f({.jerk_density = 4.0});
+    for (double t = 0.0; t < t_loss; t += 0.05) {
+      const sim::TargetState s = carrier(t);
+      const Eigen::Vector3d cam = s.position - 5.0 * s.velocity.normalized() - Eigen::Vector3d(0, 0, 1.5);
+      const Eigen::Vector3d ray = (s.position - cam).normalized();
+      const double sa = 0.12 * (s.position - cam).norm(), sx = 0.08;
+      const Eigen::Vector3d e1 = ray.cross(Eigen::Vector3d::UnitZ()).normalized(), e2 = ray.cross(e1);
+      const Eigen::Vector3d z = s.position + sa * n01(rng) * ray + sx * n01(rng) * e1 + sx * n01(rng) * e2;
+      const Eigen::Matrix3d R = sx * sx * Eigen::Matrix3d::Identity() + (sa * sa - sx * sx) * ray * ray.transpose();
+      f.predict(t);
+      f.update(t, z, R);
+    }
+    const double t_last = f.last_update();
+    for (double c = 0.05; c < 0.9; c += 0.05) {
+      const double t = t_last + c;
+      f.predict(t);  // the mission propagates at every frame, and reads between frames
+      const TrackEstimate e = f.estimate(t + 0.025);
+      ASSERT_TRUE(e.valid) << "t = " << t;
+      const double r = (e.position - carrier(t + 0.025).position).norm() / e.position_sigma;
+      ratio.push_back(r);
+      if (r > 3.0) ++outside;
+    }
+  }
+  const double frac = static_cast<double>(outside) / static_cast<double>(ratio.size());
+  std::nth_element(ratio.begin(), ratio.begin() + static_cast<long>(ratio.size() / 2), ratio.end());
+  const double median = ratio[ratio.size() / 2];
+  EXPECT_LE(frac, 0.02) << outside << " of " << ratio.size() << " coast samples beyond 3 sigma";
+  EXPECT_GT(median, 0.2) << "sigma is uselessly pessimistic";
+  std::printf("coast: %d of %zu samples beyond 3 sigma (%.1f %%), median error / sigma %.2f\n", outside,
+              ratio.size(), 100.0 * frac, median);
+}
+
+// What the filters are fed: a box detection of the target, ranged by its size, and the
+// covariance the ranging gives it, against the simulator's short-range detector (its box model
+// calibrated to mean IOU 0.573; no misses, no false positives here). The normalised error
+// y^T R^-1 y of a consistent 3-D measurement has mean 3 and exceeds 11.34 in 1 % of frames.
+// With the across-ray sigma from the pixel noise alone (4 px) the target's box was 3x too
+// precise across the ray at 4 m (mean 34 at 3 m, 12 at 5 m); the centre's jitter, a fraction of
+// the box, is now in it. Conservative along the ray (16 % of the range for the detector's 12 %),
+// so the mean lies between 1 and 3.5 at every range.
+TEST(DetectionRanging, BoxCovarianceMatchesTheDetectorsErrors) {
+  sim::DetectorConfig cfg = sim::default_short_range_detector();
+  cfg.precision = 1.0;
+  cfg.recall = cfg.p_detect_good = 1.0;
+  const sim::CameraIntrinsics K;
+  sim::DetectorModel det;
+  ASSERT_TRUE(det.setup(cfg, sim::DetectorKind::ShortRange, K, sim::Rng(std::mt19937(3))).ok());
+  const double r_w = 0.25, r_h = 0.15;  // the target's body: 0.5 m wide, 0.3 m high
+  const mission::detail::RangingSettings rs;
+  // the camera looks along +x, turned 20 deg about z and tilted 10 deg up (a gimbal's view)
+  const Eigen::Matrix3d R_wc = (Eigen::AngleAxisd(0.35, Eigen::Vector3d::UnitZ()) *
+                                Eigen::AngleAxisd(-0.17, Eigen::Vector3d::UnitY())).toRotationMatrix();
+  const Eigen::Vector3d cam(1, 2, 3);
+  double t = 0.0;
+  for (const double range : {3.0, 5.0, 8.0, 12.0}) {
+    double sum = 0.0;
+    int n = 0, beyond = 0;
+    for (int k = 0; k < 2000; ++k, t += 0.05) {
+      const Eigen::Vector3d off(range, 0.1 * range * std::sin(0.7 * k), 0.05 * range * std::cos(0.3 * k));
+      const sim::DetectableObject obj{0, sim::ObjectClass::Uav, cam + R_wc * off, r_w, r_h};
+      det.capture(t, R_wc, cam, &obj, 1);
+      std::vector<sim::DetectionFrame> frames;
+      det.deliver(t + 1.0, 1e-9, frames);
+      for (const auto& f : frames)
+        for (const auto& d : f.detections) {
+          mission::detail::RangedDetection r;
+          if (!mission::detail::range_box(d, R_wc, cam, K, r_w, r_h, rs, r)) continue;
+          const Eigen::Vector3d y = r.position - obj.center;
+          const double nees = y.dot(r.covariance.ldlt().solve(y));
+          sum += nees;
+          ++n;
+          if (nees > 11.34) ++beyond;
+        }
+    }
+    ASSERT_GT(n, 1900) << "range " << range;
+    const double mean = sum / n;
+    EXPECT_GT(mean, 1.0) << "range " << range << ": the covariance is uselessly pessimistic";
+    EXPECT_LT(mean, 3.5) << "range " << range << ": the covariance is too optimistic";
+    EXPECT_LT(static_cast<double>(beyond) / n, 0.02) << "range " << range;
+    std::printf("range %4.1f m: mean NEES %.2f, %.1f %% beyond the 99 %% bound\n", range, mean, 100.0 * beyond / n);
+  }
 }

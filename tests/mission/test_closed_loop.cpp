@@ -13,12 +13,12 @@ using flytrap::mission::TrialResult;
 
 namespace {
 // seeds whose layouts put a catch inside the short trials (chosen once, fixed: regression runs)
-// re-chosen when the behaviour changes (last: the keep-out relaxed for the catch,
-// TargetKeepOut::for_catch): the first seed with a clean catch inside 120 s in
+// re-chosen when the behaviour changes (last: the box ranging's across-ray covariance): the first
+// seed with a clean catch inside 120 s in
 // `flytrap-mission --trials 12|40 --target-speed 5|8 --wind calm --duration 120`
-// (5 m/s: 3 of seeds 1-12 catch, the first seed 5; 8 m/s: 10 of seeds 1-40, the first seed 6)
-constexpr std::uint64_t kSeed5 = 5;
-constexpr std::uint64_t kSeed8 = 6;
+// (5 m/s: 9 of seeds 1-12 catch, the first seed 1; 8 m/s: 6 of seeds 1-12, the first seed 1)
+constexpr std::uint64_t kSeed5 = 1;
+constexpr std::uint64_t kSeed8 = 1;
 constexpr std::uint64_t kSeedBalloons = 1;
 
 sim::Scenario scenario(std::uint64_t seed, double speed, double duration,
@@ -136,9 +136,9 @@ MissionSettings intercept_settings() {
   ms.end_at_catch = true;
   return ms;
 }
-// the first of seeds 1-12 the intercept catches within an attempt (re-checked with for_catch;
-// seed 1 catches too, but after its attempt ended, at 2.6 m/s)
-constexpr std::uint64_t kSeedIntercept8 = 3;
+// the first of seeds 1-12 the intercept catches within an attempt (re-checked with the box
+// ranging's across-ray covariance: 6 of seeds 1-12 catch, seed 1 first, at 1.56 m/s)
+constexpr std::uint64_t kSeedIntercept8 = 1;
 }  // namespace
 
 // Measured: ~30-50 % of 8 m/s light-wind trials end in a catch within the 110 s ball time (see

@@ -413,30 +413,41 @@ TEST(KeepOutTest, MovesWithTheLastReliableVerticalVelocityAndIgnoresABogusLowTar
 
 TEST(KeepOutTest, LetsTheCageReachAWindSwungBallDuringACatchButNotTheTarget) {
   // Through CATCH_BALL the 1.3 m ceiling capped the sweep through a ball swung up by the wind
-  // (catches 145 -> 104 of 300 at 6 m/s in moderate wind); for_catch lets the cage reach
-  // catch_rise above the ball, and keeps the CoM catch_below under the target.
-  TargetKeepOut k({.radius = 3.85, .below = 1.3, .memory = 2.0, .catch_rise = 0.5, .catch_below = 0.725});
+  // (catches 145 -> 104 of 300 at 6 m/s in moderate wind); with the ball passed in (a catch)
+  // the cage may reach catch_rise above the ball, and the CoM stays catch_below under the target.
+  const TargetKeepOut::Settings ks{.radius = 3.85, .below = 1.3, .memory = 2.0, .catch_rise = 0.5,
+                                   .catch_below = 0.725, .gripper_height = 0.35};
   TrackEstimate te;
   te.valid = true;
   te.position = {50, 20, 12};
   te.position_sigma = 0.3;
   const Eigen::Vector3d under(50, 20, 10);
-  const double top = k.ceiling(0.0, te, under, 2.0), grip = 0.35;
-  ASSERT_DOUBLE_EQ(top, 12 - 1.3);
+  const double top = 12 - 1.3;
+  ASSERT_DOUBLE_EQ(TargetKeepOut(ks).ceiling(0.0, te, under, 2.0), top);
   TrackEstimate ball;
   ball.valid = true;
   ball.position = {50.3, 20, 12 - 1.45 + 0.3};  // swung 0.3 m up
-  EXPECT_DOUBLE_EQ(k.for_catch(top, ball, grip), ball.position.z() - grip + 0.5);
+  auto catching = [&](const Eigen::Vector3d& own) { return TargetKeepOut(ks).ceiling(0.0, te, own, 2.0, &ball); };
+  EXPECT_DOUBLE_EQ(catching(under), ball.position.z() - 0.35 + 0.5);
+  // away from the target there is still no ceiling
+  EXPECT_EQ(catching(Eigen::Vector3d(55, 20, 10)), TargetKeepOut::kNone);
   // a ball hanging low is reached under the plain ceiling: unchanged
   ball.position.z() = 12 - 1.45 - 0.4;
-  EXPECT_DOUBLE_EQ(k.for_catch(top, ball, grip), top);
+  EXPECT_DOUBLE_EQ(catching(under), top);
   // a bogus high ball estimate does not lift the vehicle into the target
   ball.position.z() = 12.2;
-  EXPECT_DOUBLE_EQ(k.for_catch(top, ball, grip), 12 - 0.725);
-  // no ceiling, or no ball estimate: nothing to relax
-  EXPECT_EQ(k.for_catch(TargetKeepOut::kNone, ball, grip), TargetKeepOut::kNone);
+  EXPECT_DOUBLE_EQ(catching(under), 12 - 0.725);
+  // no ball estimate: nothing to relax
   ball.valid = false;
-  EXPECT_DOUBLE_EQ(k.for_catch(top, ball, grip), top);
+  EXPECT_DOUBLE_EQ(catching(under), top);
+  // the coasting target (sigma > 1): the catch bound follows the held, remembered height
+  TargetKeepOut k(ks);
+  ASSERT_DOUBLE_EQ(k.ceiling(0.0, te, under, 2.0), top);
+  ball.valid = true;
+  TrackEstimate drifted = te;
+  drifted.position_sigma = 1.5;
+  drifted.position.z() = 14.0;  // drifted up 2 m while out of view
+  EXPECT_DOUBLE_EQ(k.ceiling(0.5, drifted, under, 2.0, &ball), 12 - 0.725);
 }
 
 // ---- the chase (ChaseStrategy): a planned approach relative to the ball ---------------------

@@ -89,19 +89,26 @@ class TargetKeepOut {
     double below = 1.3;    ///< the CoM stays this far below the target [m]
     double memory = 2.0;   ///< hold after the last reliable estimate [s]
     double spread = 3.0;   ///< the radius grows by spread age^2 / 2 meanwhile (the target turns) [m/s^2]
-    /// During a catch (for_catch) the cage may rise this far above the ball estimate: the chase's
-    /// sweep climbs through the ball, and a wind-swung ball rides high under the target [m].
+    /// During a catch the cage may rise this far above the ball estimate: the chase's sweep
+    /// climbs through the ball, and a wind-swung ball rides high under the target [m].
     double catch_rise = 0.5;
     /// ... but the CoM never comes closer than this under the target (hull and body in contact
     /// at (hull_height + body_height) / 2, plus a margin) [m]
     double catch_below = 0.725;
+    double gripper_height = 0.35;  ///< the cage centre above the CoM [m]
   };
   TargetKeepOut() = default;
   explicit TargetKeepOut(const Settings& s) : s_(s) {}
 
   /// The highest the vehicle at `own` may go at time t (kNone: no constraint); `floor` is the
   /// goal box's bottom. Call it at every replan: it remembers the last reliable estimate.
-  [[nodiscard]] double ceiling(double t, const TrackEstimate& te, const Eigen::Vector3d& own, double floor) {
+  /// During a catch pass the ball estimate as `catch_ball`: `below` under the target would cap
+  /// the climb through a ball that hangs less than below + gripper_height under it (the wind
+  /// swings it up), so the cage may then reach catch_rise above the ball, never closer than
+  /// catch_below to the target. With `below` through the catch too, 104 of 300 chase trials at
+  /// 6 m/s in moderate wind caught, with this 133 (docs/results.md).
+  [[nodiscard]] double ceiling(double t, const TrackEstimate& te, const Eigen::Vector3d& own, double floor,
+                               const TrackEstimate* catch_ball = nullptr) {
     if (te.valid && te.position_sigma < 1.0) {
       t_ = t;
       reliable_ = target_ = te.position;
@@ -116,16 +123,9 @@ class TargetKeepOut {
     const double age = t - t_, radius = s_.radius + 0.5 * s_.spread * age * age;
     const double top = target_.z() - s_.below;
     if (top <= floor + 1.0 || (target_ - own).head<2>().norm() >= radius) return kNone;
-    return top;
-  }
-  /// The ceiling `top` (from ceiling()) relaxed for a catch: `below` under the target caps the
-  /// climb through a ball that hangs less than below + gripper height under it (the wind swings it
-  /// up), so the cage may reach catch_rise above the ball estimate, never closer than catch_below
-  /// to the target. With a ceiling of `below` through the catch too, 104 of 300 chase trials at
-  /// 6 m/s in moderate wind caught, with this 133 (docs/results.md).
-  [[nodiscard]] double for_catch(double top, const TrackEstimate& ball, double gripper_height) const {
-    if (top >= kNone || !ball.valid) return top;
-    return std::max(top, std::min(ball.position.z() - gripper_height + s_.catch_rise, target_.z() - s_.catch_below));
+    if (catch_ball == nullptr || !catch_ball->valid) return top;
+    return std::max(top, std::min(catch_ball->position.z() - s_.gripper_height + s_.catch_rise,
+                                  target_.z() - s_.catch_below));
   }
   /// Where the last ceiling() took the target to be.
   [[nodiscard]] const Eigen::Vector3d& target() const { return target_; }

@@ -69,6 +69,8 @@ struct MissionSettings {
   double target_keepout = 1.0;        ///< horizontal margin around the target's body [m]
   double target_keepout_below = 1.3;  ///< [m]
   double target_keepout_memory = 2.0; ///< [s]
+  /// during a catch the CoM stays (hull_height + body_height) / 2 + this under the target [m]
+  double target_keepout_catch_margin = 0.35;
   GuidanceSettings guidance;
   SearchSettings search;
   EventSettings events;
@@ -280,7 +282,8 @@ class MissionRunner {
     keepout_ = TargetKeepOut({.radius = sc.interceptor.hull_radius + sc.target.body_radius + ms.target_keepout + 1.0,
                               .below = ms.target_keepout_below,
                               .memory = ms.target_keepout_memory,
-                              .catch_below = 0.5 * (sc.interceptor.hull_height + sc.target.body_height) + 0.35});
+                              .catch_below = 0.5 * (sc.interceptor.hull_height + sc.target.body_height) + ms.target_keepout_catch_margin,
+                              .gripper_height = ms_.guidance.gripper_height});
     ball_ = detail::TrackFilter(ms.ball_filter);
     detail::PendulumBallFilterSettings ps = ms.ball_pendulum;
     ps.tether_length = sc.ball.tether_length;
@@ -689,34 +692,27 @@ class MissionRunner {
       if (d < a.min_ball_distance && !world_.ball_caught()) {
         a.min_ball_distance = d;
         a.relative_speed = (world_.ball().velocity - world_.interceptor().velocity).norm();
-        const Eigen::Vector3d e = horizontal_direction(world_.ball().velocity, Eigen::Vector3d::UnitX());
-        const Eigen::Vector3d z = Eigen::Vector3d::UnitZ(), c = z.cross(e);
-        const Eigen::Vector3d rel = world_.ball().position - world_.gripper_center();
-        a.along = rel.dot(e);
-        a.cross = rel.dot(c);
-        a.vertical = rel.z();
+        // the closest pass in the ball's motion frame (along, cross, vertical)
+        const Eigen::Matrix3d Ft =
+            ball_frame(horizontal_direction(world_.ball().velocity, Eigen::Vector3d::UnitX())).transpose();
+        auto put = [&](double& along, double& cross, double& vertical, const Eigen::Vector3d& v) {
+          const Eigen::Vector3d f = Ft * v;
+          along = f.x();
+          cross = f.y();
+          vertical = f.z();
+        };
+        put(a.along, a.cross, a.vertical, world_.ball().position - world_.gripper_center());
         const TrackEstimate be = ball_estimate(t);
-        const Eigen::Vector3d ee = be.valid ? Eigen::Vector3d(be.position - world_.ball().position)
-                                            : Eigen::Vector3d::Constant(NAN);
-        a.est_along = ee.dot(e);
-        a.est_cross = ee.dot(c);
-        a.est_vertical = ee.z();
+        put(a.est_along, a.est_cross, a.est_vertical,
+            be.valid ? Eigen::Vector3d(be.position - world_.ball().position) : Eigen::Vector3d::Constant(NAN));
         a.est_age = be.age_s;
-        a.vel_along = ve.x();
+        a.vel_along = ve.x();  // ball_velocity_error is in the frame already
         a.vel_cross = ve.y();
         a.vel_vertical = ve.z();
-        const Eigen::Vector3d te = last_ref_ - world_.interceptor().position;
-        a.track_along = te.dot(e);
-        a.track_cross = te.dot(c);
-        a.track_vertical = te.z();
-        const Eigen::Vector3d pe = goal_.position + ms_.guidance.gripper_height * z - be.position;
-        a.plan_along = pe.dot(e);
-        a.plan_cross = pe.dot(c);
-        a.plan_vertical = pe.z();
-        const Eigen::Vector3d le = last_ref_ - goal_.position;
-        a.lag_along = le.dot(e);
-        a.lag_cross = le.dot(c);
-        a.lag_vertical = le.z();
+        put(a.track_along, a.track_cross, a.track_vertical, last_ref_ - world_.interceptor().position);
+        put(a.plan_along, a.plan_cross, a.plan_vertical,
+            goal_.position + ms_.guidance.gripper_height * Eigen::Vector3d::UnitZ() - be.position);
+        put(a.lag_along, a.lag_cross, a.lag_vertical, last_ref_ - goal_.position);
       }
       const GuidanceInput in = guidance_input(t);
       const PlanEnd end = guidance_->strategy().finished(in, guidance_->settings(), plan_);
@@ -740,10 +736,8 @@ class MissionRunner {
   [[nodiscard]] Eigen::Vector3d ball_velocity_error(double t) const {
     const TrackEstimate be = ball_estimate(t);
     if (!be.valid) return Eigen::Vector3d::Constant(NAN);
-    const Eigen::Vector3d e = horizontal_direction(world_.ball().velocity, Eigen::Vector3d::UnitX());
-    const Eigen::Vector3d z = Eigen::Vector3d::UnitZ(), c = z.cross(e);
-    const Eigen::Vector3d dv = be.velocity - world_.ball().velocity;
-    return {dv.dot(e), dv.dot(c), dv.z()};
+    return ball_frame(horizontal_direction(world_.ball().velocity, Eigen::Vector3d::UnitX())).transpose() *
+           (be.velocity - world_.ball().velocity);
   }
 
   /// The ball estimate of the chosen model (MissionSettings::ball_model).
@@ -801,8 +795,7 @@ class MissionRunner {
     g.box_max = Eigen::Vector3d(sc_.arena.size.x() - m, sc_.arena.size.y() - m, sc_.arena.size.z() - m);
     if (s == State::START_STATE || s == State::TAKE_OFF) g.box_min.z() = -1.0;
     // keep-out of the target's body: near it (horizontally), stay well below it
-    double top = keepout_.ceiling(t, in.target, own_p_, g.box_min.z());
-    if (s == State::CATCH_BALL) top = keepout_.for_catch(top, in.ball, ms_.guidance.gripper_height);
+    const double top = keepout_.ceiling(t, in.target, own_p_, g.box_min.z(), s == State::CATCH_BALL ? &in.ball : nullptr);
     if (!world_.ball_caught()) g.box_max.z() = std::min(g.box_max.z(), top);
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;

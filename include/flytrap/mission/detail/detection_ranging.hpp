@@ -4,8 +4,16 @@
 //   ray (camera FLU): d_c = (1, (c_x - u) / f_x, (c_y - v) / f_y) / |.|,  d_w = R_wc d_c
 //   box ranging (an object of known size 2 r_w x 2 r_h): depth = f sqrt((2 r_w)(2 r_h) / (w h))
 //   (geometric mean of the two sides: the log-size errors of the two sides average), range =
-//   depth / (d_c)_x. Covariance: sigma_along = rel_sigma * range along the ray, sigma_across =
-//   range * pixel_sigma / f across it:  R = s_x^2 I + (s_a^2 - s_x^2) d d^T.
+//   depth / (d_c)_x. Covariance: sigma_along = rel_sigma * range along the ray; across it, per
+//   image axis, the pixel noise and the box centre's jitter, a fraction of the box's size and so
+//   of the object's size in metres whatever the range:
+//     s_h^2 = (range pixel_sigma / f)^2 + (center_rel_sigma 2 r_w)^2   (image x, horizontal)
+//     s_v^2 = (range pixel_sigma / f)^2 + (center_rel_sigma 2 r_h)^2   (image y, vertical)
+//   R = s_a^2 d d^T + s_h^2 e_h e_h^T + s_v^2 e_v e_v^T (e_h, e_v: the camera's y and z axes
+//   made orthogonal to d). With the pixel term alone the target's 0.5 m box was taken 3x too
+//   precise across the ray at the 4 m follow distance (the detector's centre jitter at mean IOU
+//   0.573 is 17 % of the box), its track's velocity was overconfident, and after each restart
+//   it ran metres off with a sigma under 1 m (docs/results.md, eighth session).
 // Point detections (long range) have no size: they are intersected with the horizontal plane
 // z = assumed_altitude (clamped to max_range) with a large along-ray sigma.
 
@@ -29,6 +37,7 @@ struct RangedDetection {
 struct RangingSettings {
   double rel_range_sigma = 0.16;  ///< along-ray 1-sigma as a fraction of the range (box ranging)
   double pixel_sigma = 4.0;       ///< across-ray 1-sigma [px]
+  double center_rel_sigma = 0.2;  ///< box centre jitter, 1-sigma as a fraction of the box size
   double border_px = 2.0;         ///< boxes this close to the image border are not ranged
   double assumed_altitude = 11.0; ///< point detections: plane of the target [m]
   double point_rel_sigma = 0.35;  ///< point detections: along-ray sigma / range
@@ -38,6 +47,15 @@ struct RangingSettings {
 inline Eigen::Matrix3d ray_covariance(const Eigen::Vector3d& d, double s_along, double s_across) {
   return s_across * s_across * Eigen::Matrix3d::Identity() +
          (s_along * s_along - s_across * s_across) * d * d.transpose();
+}
+
+/// Along the ray d: s_along; across it s_h along the camera's y axis (image x) and s_v along the
+/// camera's z axis (image y), both made orthogonal to d.
+inline Eigen::Matrix3d box_covariance(const Eigen::Vector3d& d, const Eigen::Matrix3d& R_wc, double s_along,
+                                      double s_h, double s_v) {
+  const Eigen::Vector3d eh = (R_wc.col(1) - R_wc.col(1).dot(d) * d).normalized();
+  const Eigen::Vector3d ev = d.cross(eh);
+  return s_along * s_along * d * d.transpose() + s_h * s_h * eh * eh.transpose() + s_v * s_v * ev * ev.transpose();
 }
 
 /// Box (short-range) detection of an object with half sizes (r_w, r_h).
@@ -55,7 +73,9 @@ inline bool range_box(const sim::Detection& det, const Eigen::Matrix3d& R_wc, co
   const double depth = std::sqrt(K.fx * K.fy * (2 * r_w) * (2 * r_h) / (w * h));
   out.range = std::min(depth * dc.norm(), s.max_range);
   out.position = cam + out.range * out.ray;
-  out.covariance = ray_covariance(out.ray, s.rel_range_sigma * out.range, out.range * s.pixel_sigma / K.fx);
+  const double px = out.range * s.pixel_sigma / K.fx;
+  out.covariance = box_covariance(out.ray, R_wc, s.rel_range_sigma * out.range,
+                                  std::hypot(px, s.center_rel_sigma * 2 * r_w), std::hypot(px, s.center_rel_sigma * 2 * r_h));
   out.ranged = true;
   return out.position.allFinite();
 }

@@ -8,6 +8,8 @@
 // precise across the ray and poor along it). Gating: NIS = y^T S^-1 y > gate rejects (false
 // positives, which never restart a live track); a track not updated for `max_age` restarts at
 // the next measurement.
+// estimate() moves the mean and the covariance to the asked time by the same propagation as
+// predict(), white-jerk noise included, so its sigma at a coasting time is the filter's own.
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
@@ -48,21 +50,7 @@ class TrackFilter {
   /// gives the same mean as estimate(t2) alone.
   void predict(double t) {
     if (!initialised_ || !(t > t_)) return;
-    const double dt = t - t_;
-    const double ta = accel_time(dt);
-    Mat9 F = Mat9::Identity();
-    const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
-    F.block<3, 3>(0, 3) = dt * I;
-    F.block<3, 3>(0, 6) = ta * (dt - 0.5 * ta) * I;
-    F.block<3, 3>(3, 6) = ta * I;
-    const double d2 = dt * dt, d3 = d2 * dt, d4 = d3 * dt, d5 = d4 * dt;
-    Eigen::Matrix3d q;
-    q << d5 / 20, d4 / 8, d3 / 6, d4 / 8, d3 / 3, d2 / 2, d3 / 6, d2 / 2, dt;
-    Mat9 Q;
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) Q.block<3, 3>(3 * i, 3 * j) = s_.jerk_density * q(i, j) * I;
-    x_ = F * x_;
-    P_ = F * P_ * F.transpose() + Q;
+    propagate(t - t_, x_, P_);
     t_ = t;
   }
 
@@ -100,14 +88,13 @@ class TrackFilter {
     TrackEstimate e;
     if (!initialised_) return e;
     const double tau = std::max(0.0, t - t_);
-    // the acceleration is trusted for `accel_horizon` seconds after the last update, then held at zero
-    const double ta = accel_time(tau);
-    e.position = x_.segment<3>(0) + x_.segment<3>(3) * tau + 0.5 * x_.segment<3>(6) * ta * (2 * tau - ta);
-    e.velocity = x_.segment<3>(3) + x_.segment<3>(6) * ta;
-    e.acceleration = x_.segment<3>(6);
-    const Eigen::Matrix3d Pp = P_.block<3, 3>(0, 0) + tau * (P_.block<3, 3>(0, 3) + P_.block<3, 3>(3, 0)) +
-                               tau * tau * P_.block<3, 3>(3, 3);
-    e.position_sigma = std::sqrt(std::max(Pp.diagonal().maxCoeff(), 0.0));
+    Vec9 x = x_;
+    Mat9 P = P_;
+    propagate(tau, x, P);
+    e.position = x.segment<3>(0);
+    e.velocity = x.segment<3>(3);
+    e.acceleration = x.segment<3>(6);
+    e.position_sigma = std::sqrt(std::max(P.diagonal().head<3>().maxCoeff(), 0.0));
     e.age_s = t - last_update_;
     e.valid = e.age_s < s_.max_age && updates_ >= 3;
     return e;
@@ -119,6 +106,25 @@ class TrackFilter {
   /// Of the next tau seconds from the filter time, how long the acceleration is still integrated.
   [[nodiscard]] double accel_time(double tau) const {
     return std::clamp(last_update_ + s_.accel_horizon - t_, 0.0, tau);
+  }
+  /// (x, P) at the filter time moved tau seconds on: the acceleration integrated for accel_time,
+  /// white-jerk noise over all of tau.
+  void propagate(double tau, Vec9& x, Mat9& P) const {
+    if (!(tau > 0.0)) return;
+    const double ta = accel_time(tau);
+    Mat9 F = Mat9::Identity();
+    const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
+    F.block<3, 3>(0, 3) = tau * I;
+    F.block<3, 3>(0, 6) = ta * (tau - 0.5 * ta) * I;
+    F.block<3, 3>(3, 6) = ta * I;
+    const double d2 = tau * tau, d3 = d2 * tau, d4 = d3 * tau, d5 = d4 * tau;
+    Eigen::Matrix3d q;
+    q << d5 / 20, d4 / 8, d3 / 6, d4 / 8, d3 / 3, d2 / 2, d3 / 6, d2 / 2, tau;
+    Mat9 Q;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) Q.block<3, 3>(3 * i, 3 * j) = s_.jerk_density * q(i, j) * I;
+    x = F * x;
+    P = F * P * F.transpose() + Q;
   }
   void start(double t, const Eigen::Vector3d& z, const Eigen::Matrix3d& R) {
     x_.setZero();
