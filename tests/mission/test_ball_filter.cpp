@@ -94,7 +94,7 @@ RunResult run(unsigned seed, bool with_carrier) {
       const double sa = 0.12 * range, sx = 0.02;
       Eigen::Vector3d e1 = ray.cross(Eigen::Vector3d::UnitZ()).normalized(), e2 = ray.cross(e1);
       const Eigen::Vector3d z = b.position + sa * n01(rng) * ray + sx * n01(rng) * e1 + sx * n01(rng) * e2;
-      const Eigen::Matrix3d R = sx * sx * Eigen::Matrix3d::Identity() + (sa * sa - sx * sx) * ray * ray.transpose();
+      const Eigen::Matrix3d R = mission::detail::ray_covariance(ray, sa, sx);
       pend.predict(t);
       point.predict(t);
       pend.update(t, z, R);
@@ -245,6 +245,32 @@ TEST(TrackFilter, PropagatingWithoutMeasurementsKeepsTheCoastingRule) {
   EXPECT_TRUE(propagated.update(t_last + 0.95, p_coast + v_coast * 0.05, R));
 }
 
+// estimate(t) moves the covariance by the filter's own propagation (velocity, acceleration and
+// white-jerk noise), so reading ahead equals propagating then reading: moving 0.25 s then 0.25 s
+// gives the same sigma as 0.5 s at once (exact while the acceleration is integrated, here a 1 s
+// horizon). It also grows faster than the position-velocity blocks alone would give (the older
+// estimate(), which dropped the acceleration's and the jerk's share, gave 0.22 m against 0.37 m
+// here, and 0.33 m when read in two steps).
+TEST(TrackFilter, EstimateCarriesTheFullCovariance) {
+  const mission::detail::TrackFilterSettings s{.jerk_density = 4.0, .accel_horizon = 1.0};
+  TrackFilter f(s);
+  const Eigen::Matrix3d R = 0.01 * Eigen::Matrix3d::Identity();
+  for (int k = 0; k < 40; ++k)
+    ASSERT_TRUE(f.update(0.05 * k, Eigen::Vector3d(8.0 * 0.05 * k, 0, 10), R));
+  const double t_last = f.last_update();
+  const TrackEstimate at_once = f.estimate(t_last + 0.5);
+  TrackFilter stepped = f;
+  stepped.predict(t_last + 0.25);
+  const TrackEstimate in_steps = stepped.estimate(t_last + 0.5);
+  ASSERT_TRUE(at_once.valid && in_steps.valid);
+  EXPECT_NEAR(at_once.position_sigma, in_steps.position_sigma, 1e-9 * at_once.position_sigma);
+  EXPECT_NEAR((at_once.position - in_steps.position).norm(), 0.0, 1e-9);
+  // the white-jerk share alone over 0.5 s: q tau^5 / 20 = 4 * 0.03125 / 20, so at least that much
+  // variance is added to the position's at the last update
+  const double s0 = f.estimate(t_last).position_sigma;
+  EXPECT_GT(at_once.position_sigma * at_once.position_sigma, s0 * s0 + 4.0 * 0.03125 / 20.0);
+}
+
 // The coasting covariance is honest when the measurements' is: the target filter as the mission
 // sets it up (white jerk q = 4) tracks the carrier through the straight and the 15 m turn
 // (4.3 m/s^2) from box-ranged detections at 20 Hz whose covariance is their true one, then loses
@@ -268,7 +294,7 @@ TEST(TrackFilter, CoastingSigmaCoversTheErrorInATurn) {
       const double sa = 0.12 * (s.position - cam).norm(), sx = 0.08;
       const Eigen::Vector3d e1 = ray.cross(Eigen::Vector3d::UnitZ()).normalized(), e2 = ray.cross(e1);
       const Eigen::Vector3d z = s.position + sa * n01(rng) * ray + sx * n01(rng) * e1 + sx * n01(rng) * e2;
-      const Eigen::Matrix3d R = sx * sx * Eigen::Matrix3d::Identity() + (sa * sa - sx * sx) * ray * ray.transpose();
+      const Eigen::Matrix3d R = mission::detail::ray_covariance(ray, sa, sx);
       f.predict(t);
       f.update(t, z, R);
     }
@@ -290,6 +316,65 @@ TEST(TrackFilter, CoastingSigmaCoversTheErrorInATurn) {
   EXPECT_GT(median, 0.2) << "sigma is uselessly pessimistic";
   std::printf("coast: %d of %zu samples beyond 3 sigma (%.1f %%), median error / sigma %.2f\n", outside,
               ratio.size(), 100.0 * frac, median);
+}
+
+// A track lost for longer than max_age restarts at the next detection. From rest (the old rule,
+// restart_velocity_sigma = 0) it is valid after 3 updates (0.1 s at 20 Hz) with most of the
+// target's 8 m/s still missing from its velocity; from the lost track's coasted velocity it
+// starts near the truth, also after 1.2 s in the 15 m turn (the velocity turned 37 degrees).
+// Losses started every 0.5 s along the straight and the turn, box-ranged measurements; the
+// median velocity error at the first valid estimate after the restart (measured: from rest
+// 6.4 m/s, from the lost track 1.8) and 0.5 s later (0.86 and 0.63).
+TEST(TrackFilter, RestartedTrackStartsFromTheLostTracksVelocity) {
+  std::mt19937 rng(3);
+  std::normal_distribution<double> n01;
+  auto errors = [&](double restart_sigma, std::vector<double>& at_valid,
+                    std::vector<double>& later) {
+    for (double t_loss = 4.0; t_loss < 17.0; t_loss += 0.5) {
+      TrackFilter f({.jerk_density = 4.0, .restart_velocity_sigma = restart_sigma});
+      auto feed = [&](double t) {  // box-ranged from 5 m behind, 1.5 m below, as in the coast test
+        const sim::TargetState c = carrier(t);
+        const Eigen::Vector3d cam =
+            c.position - 5.0 * c.velocity.normalized() - Eigen::Vector3d(0, 0, 1.5);
+        const Eigen::Vector3d ray = (c.position - cam).normalized();
+        const double sa = 0.12 * (c.position - cam).norm(), sx = 0.08;
+        const Eigen::Vector3d e1 = ray.cross(Eigen::Vector3d::UnitZ()).normalized(),
+                              e2 = ray.cross(e1);
+        f.predict(t);
+        f.update(t, c.position + sa * n01(rng) * ray + sx * n01(rng) * e1 + sx * n01(rng) * e2,
+                 mission::detail::ray_covariance(ray, sa, sx));
+      };
+      for (double t = 0.0; t < t_loss; t += 0.05) feed(t);
+      const double t_back = t_loss + 1.2, t_valid = t_back + 0.1;  // 3rd update after the restart
+      for (double t = t_back; t < t_valid + 0.5 + 1e-9; t += 0.05) {
+        feed(t);
+        const TrackEstimate e = f.estimate(t);
+        if (std::abs(t - t_valid) < 1e-6) {
+          ASSERT_TRUE(e.valid);
+          at_valid.push_back((e.velocity - carrier(t).velocity).norm());
+        }
+        if (std::abs(t - t_valid - 0.5) < 1e-6)
+          later.push_back((e.velocity - carrier(t).velocity).norm());
+      }
+    }
+  };
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  std::vector<double> rest_valid, rest_later, prior_valid, prior_later;
+  errors(0.0, rest_valid, rest_later);
+  errors(2.5, prior_valid, prior_later);
+  ASSERT_EQ(prior_valid.size(), rest_valid.size());
+  ASSERT_EQ(prior_later.size(), prior_valid.size());
+  ASSERT_EQ(rest_later.size(), rest_valid.size());
+  std::printf(
+      "restart, velocity error median [m/s]: from rest %.2f (0.5 s later %.2f), from the lost "
+      "track %.2f (%.2f)\n",
+      median(rest_valid), median(rest_later), median(prior_valid), median(prior_later));
+  EXPECT_LT(median(prior_valid), 0.5 * median(rest_valid));
+  EXPECT_LT(median(prior_later), median(rest_later));
+  EXPECT_LT(median(prior_later), 1.0);
 }
 
 // What the filters are fed: a box detection of the target, ranged by its size, and the

@@ -13,10 +13,10 @@ using flytrap::mission::TrialResult;
 
 namespace {
 // seeds whose layouts put a catch inside the short trials (chosen once, fixed: regression runs)
-// re-chosen when the behaviour changes (last: the box ranging's across-ray covariance): the first
-// seed with a clean catch inside 120 s in
+// re-chosen when the behaviour changes (last: restarted tracks keep the lost track's velocity):
+// the first seed with a clean catch inside 120 s in
 // `flytrap-mission --trials 12|40 --target-speed 5|8 --wind calm --duration 120`
-// (5 m/s: 9 of seeds 1-12 catch, the first seed 1; 8 m/s: 6 of seeds 1-12, the first seed 1)
+// (5 m/s: 7 of seeds 1-12 catch, the first seed 1; 8 m/s: 8 of seeds 1-12, the first seed 1)
 constexpr std::uint64_t kSeed5 = 1;
 constexpr std::uint64_t kSeed8 = 1;
 constexpr std::uint64_t kSeedBalloons = 1;
@@ -118,6 +118,26 @@ TEST(MissionClosedLoop, BadInputIsReportedNotCrashed) {
   EXPECT_FALSE(runner->step());  // never set up: no trial to run
 }
 
+// The keep-out's catch relaxation takes the cage height of the scenario's gripper, not the
+// guidance settings' default (a scratch build once used the default 0.35 m against the
+// scenario's 0.30 m), and its clearances from the scenario's hull and body.
+TEST(MissionClosedLoop, KeepOutIsSetUpFromTheScenario) {
+  auto runner = std::make_unique<MissionRunner>();
+  sim::Scenario sc = scenario(1, 5.0, 30.0);
+  sc.gripper.cage_center_body.z() = 0.22;
+  sc.interceptor.hull_height = 0.5;
+  sc.target.body_height = 0.3;
+  MissionSettings ms;
+  ms.target_keepout_catch_margin = 0.4;
+  ASSERT_TRUE(runner->setup(sc, ms).ok());
+  const auto& k = runner->keepout().settings();
+  EXPECT_DOUBLE_EQ(k.gripper_height, 0.22);
+  EXPECT_DOUBLE_EQ(k.catch_below, 0.5 * (0.5 + 0.3) + 0.4);
+  EXPECT_DOUBLE_EQ(k.radius,
+                   sc.interceptor.hull_radius + sc.target.body_radius + ms.target_keepout + 1.0);
+  EXPECT_DOUBLE_EQ(k.below, ms.target_keepout_below);
+}
+
 TEST(MissionClosedLoop, ATrialWithoutProgressIsEndedAndReported) {
   MissionSettings ms;
   ms.max_wall_s = 1e-3;  // a budget no trial can meet: the watchdog must end it
@@ -136,9 +156,10 @@ MissionSettings intercept_settings() {
   ms.end_at_catch = true;
   return ms;
 }
-// the first of seeds 1-12 the intercept catches within an attempt (re-checked with the box
-// ranging's across-ray covariance: 6 of seeds 1-12 catch, seed 1 first, at 1.56 m/s)
-constexpr std::uint64_t kSeedIntercept8 = 1;
+// the first of seeds 1-12 the intercept catches within an attempt under 2 m/s (re-checked with
+// restarted tracks keeping the lost track's velocity: 6 of seeds 1-12 catch; seed 1 at 2.44 m/s,
+// seed 4 at 1.89 m/s)
+constexpr std::uint64_t kSeedIntercept8 = 4;
 }  // namespace
 
 // Measured: ~30-50 % of 8 m/s light-wind trials end in a catch within the 110 s ball time (see

@@ -127,6 +127,7 @@ class TargetKeepOut {
     return std::max(top, std::min(catch_ball->position.z() - s_.gripper_height + s_.catch_rise,
                                   target_.z() - s_.catch_below));
   }
+  [[nodiscard]] const Settings& settings() const { return s_; }
   /// Where the last ceiling() took the target to be.
   [[nodiscard]] const Eigen::Vector3d& target() const { return target_; }
 

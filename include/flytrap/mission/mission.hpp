@@ -431,6 +431,8 @@ class MissionRunner {
   }
   [[nodiscard]] const MissionSettings& settings() const { return ms_; }
   [[nodiscard]] bool finished() const { return finished_; }
+  /// The target keep-out as set up from the scenario (hull, body, cage) and the settings.
+  [[nodiscard]] const TargetKeepOut& keepout() const { return keepout_; }
   /// The intercept strategy (null unless settings.strategy == Intercept).
   [[nodiscard]] const InterceptCatchStrategy* intercept() const { return intercept_.get(); }
 

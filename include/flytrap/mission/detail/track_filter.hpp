@@ -7,7 +7,7 @@
 // Measurement: position z = H x + n, n ~ N(0, R) with a full 3x3 R (a ranged detection is
 // precise across the ray and poor along it). Gating: NIS = y^T S^-1 y > gate rejects (false
 // positives, which never restart a live track); a track not updated for `max_age` restarts at
-// the next measurement.
+// the next measurement, from the lost track's velocity when it had one (restart_velocity_sigma).
 // estimate() moves the mean and the covariance to the asked time by the same propagation as
 // predict(), white-jerk noise included, so its sigma at a coasting time is the filter's own.
 
@@ -28,6 +28,11 @@ struct TrackFilterSettings {
   double max_age = 1.0;        ///< estimate invalid after this long without an update [s]
   double max_accel = 12.0;     ///< clamp of the acceleration state [m/s^2]
   double accel_horizon = 0.3;  ///< coasting: constant acceleration this long, then constant velocity [s]
+  /// A restarted track takes the lost one's velocity (coasted to the restart) as its prior, with
+  /// this much added per axis to its variance (the target turns meanwhile); <= 0: from rest, with
+  /// initial_velocity_sigma. From rest, a restarted track was valid (3 updates, ~0.1 s) with a
+  /// velocity metres per second off at 8 m/s [m/s].
+  double restart_velocity_sigma = 2.5;
 };
 
 class TrackFilter {
@@ -58,7 +63,16 @@ class TrackFilter {
   bool update(double t, const Eigen::Vector3d& z, const Eigen::Matrix3d& R) {
     if (!z.allFinite() || !R.allFinite()) return false;
     if (!initialised_ || t - last_update_ > s_.max_age) {  // no track (or lost): start one
+      const bool prior = initialised_ && updates_ >= 3 && s_.restart_velocity_sigma > 0.0;
+      Vec9 x = x_;
+      Mat9 P = P_;
+      if (prior) propagate(t - t_, x, P);
       start(t, z, R);
+      if (prior) {
+        x_.segment<3>(3) = x.segment<3>(3);
+        const double s2 = s_.restart_velocity_sigma * s_.restart_velocity_sigma;
+        P_.block<3, 3>(3, 3) = P.block<3, 3>(3, 3) + s2 * Eigen::Matrix3d::Identity();
+      }
       return true;
     }
     if (t > t_) predict(t);
