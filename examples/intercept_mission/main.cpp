@@ -244,7 +244,7 @@ nlohmann::json trial_json(const TrialResult& r) {
   j["controller_failures"] = r.controller_failures;
   j["estimator_restarts"] = r.estimator_restarts;
   nlohmann::json att = nlohmann::json::array();
-  for (const auto& a : r.attempt_log)
+  for (const auto& a : r.attempt_log) {
     att.push_back({{"start_s", a.start_s}, {"end_s", a.end_s}, {"caught", a.caught},
                    {"min_ball_distance_m", a.min_ball_distance}, {"relative_speed_mps", a.relative_speed},
                    {"closest_along_cross_vertical_m", {a.along, a.cross, a.vertical}},
@@ -262,6 +262,19 @@ nlohmann::json trial_json(const TrialResult& r) {
                    {"rms_velocity_error_along_cross_vertical_mps", {a.vel_rms_along, a.vel_rms_cross, a.vel_rms_vertical}},
                    {"ended_stale", a.end == mission::PlanEnd::Stale},
                    {"end_reason", attempt_end(a)}});
+    if (const mission::AttemptPlanStats& ps = a.plan_stats; ps.reported) {
+      const auto& rj = ps.last_rejections;
+      att.back()["planner"] = {
+          {"plans", ps.plans},
+          {"aborts", ps.aborts},
+          {"last_abort", ps.last_abort},
+          {"replans_failed", ps.replans_failed},
+          {"plan_failures", ps.plan_failures},
+          {"first_plan_s", std::isfinite(ps.first_plan_s) ? nlohmann::json(ps.first_plan_s) : nlohmann::json(nullptr)},
+          {"last_failure_rejections",
+           {{"arena", rj[0]}, {"solve", rj[1]}, {"limits", rj[2]}, {"clearance", rj[3]}, {"below", rj[4]}}}};
+    }
+  }
   j["attempt_log"] = att;
   return j;
 }

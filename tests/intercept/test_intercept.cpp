@@ -107,6 +107,33 @@ TEST(InterceptPlanner, InfeasibleAndNotReadyAreReported) {
   EXPECT_FALSE(bad.validate());
 }
 
+TEST(InterceptGuidance, CountsFailedPlansAndWhyTheirCandidatesWereRejected) {
+  // The mission's attempt log reports these: a planning call that finds nothing is counted, and
+  // the rejections of its candidates say why (here all on the acceleration limit).
+  Scene scene(8.0);
+  InterceptSettings st;
+  st.a_max = 0.3;
+  InterceptGuidance guidance(st);
+  const double now = scene.track.tau[scene.cursor - 1];
+  const Eigen::Vector3d p0(5, 35, 3), z = Eigen::Vector3d::Zero();
+  EXPECT_FALSE(guidance.update(*scene.learner, now, p0, z, z));
+  EXPECT_FALSE(guidance.update(*scene.learner, now + 0.6, p0, z, z));  // after replan_period: tried again
+  EXPECT_EQ(guidance.plan_failures(), 2);
+  EXPECT_EQ(guidance.plans(), 0);
+  EXPECT_EQ(guidance.aborts(), 0);  // nothing was committed, so nothing is aborted
+  EXPECT_EQ(guidance.phase(), InterceptGuidance::Phase::Idle);
+  const auto& r = guidance.last_rejections();
+  InterceptPlanner planner(st);  // the same call, made directly
+  InterceptPlan plan;
+  ASSERT_FALSE(planner.plan(*scene.learner, now + 0.6, p0, z, z, plan));
+  EXPECT_EQ(r[0] + r[1] + r[2] + r[3] + r[4], plan.candidates_tried);
+  EXPECT_EQ(r[2], plan.rejected_limits);
+  EXPECT_GT(r[2], plan.candidates_tried / 2) << "most candidates must fail on the limits";
+  guidance.reset();
+  EXPECT_EQ(guidance.plan_failures(), 0);
+  EXPECT_EQ(guidance.last_rejections()[2], 0);
+}
+
 TEST(InterceptGuidance, KeepsItsCommitmentAndMeetsTheBall) {
   // The interceptor flies the plan perfectly (state taken from the reference); detections keep
   // arriving and the learner keeps refitting; the guidance re-plans at 2 Hz on the committed

@@ -138,6 +138,21 @@ RunResult run(unsigned seed, bool with_carrier) {
   return out;
 }
 
+// The carrier's box-ranged detection, as the TrackFilter tests measure it: from a follower 5 m
+// behind and 1.5 m below, 12 % of the range along the ray and 8 cm across; z and its covariance.
+struct BoxRanged {
+  Eigen::Vector3d z;
+  Eigen::Matrix3d R;
+};
+BoxRanged box_ranged(const sim::TargetState& c, std::mt19937& rng, std::normal_distribution<double>& n01) {
+  const Eigen::Vector3d cam = c.position - 5.0 * c.velocity.normalized() - Eigen::Vector3d(0, 0, 1.5);
+  const Eigen::Vector3d ray = (c.position - cam).normalized();
+  const double sa = 0.12 * (c.position - cam).norm(), sx = 0.08;
+  const Eigen::Vector3d e1 = ray.cross(Eigen::Vector3d::UnitZ()).normalized(), e2 = ray.cross(e1);
+  const Eigen::Vector3d z = c.position + sa * n01(rng) * ray + sx * n01(rng) * e1 + sx * n01(rng) * e2;
+  return {z, mission::detail::ray_covariance(ray, sa, sx)};
+}
+
 }  // namespace
 
 TEST(PendulumBallFilter, BeatsThePointFilterOnAPendulumInATurn) {
@@ -288,15 +303,9 @@ TEST(TrackFilter, CoastingSigmaCoversTheErrorInATurn) {
   for (double t_loss = 6.0; t_loss < 19.0; t_loss += 0.25) {
     TrackFilter f({.jerk_density = 4.0});
     for (double t = 0.0; t < t_loss; t += 0.05) {
-      const sim::TargetState s = carrier(t);
-      const Eigen::Vector3d cam = s.position - 5.0 * s.velocity.normalized() - Eigen::Vector3d(0, 0, 1.5);
-      const Eigen::Vector3d ray = (s.position - cam).normalized();
-      const double sa = 0.12 * (s.position - cam).norm(), sx = 0.08;
-      const Eigen::Vector3d e1 = ray.cross(Eigen::Vector3d::UnitZ()).normalized(), e2 = ray.cross(e1);
-      const Eigen::Vector3d z = s.position + sa * n01(rng) * ray + sx * n01(rng) * e1 + sx * n01(rng) * e2;
-      const Eigen::Matrix3d R = mission::detail::ray_covariance(ray, sa, sx);
+      const BoxRanged m = box_ranged(carrier(t), rng, n01);
       f.predict(t);
-      f.update(t, z, R);
+      f.update(t, m.z, m.R);
     }
     const double t_last = f.last_update();
     for (double c = 0.05; c < 0.9; c += 0.05) {
@@ -332,17 +341,10 @@ TEST(TrackFilter, RestartedTrackStartsFromTheLostTracksVelocity) {
                     std::vector<double>& later) {
     for (double t_loss = 4.0; t_loss < 17.0; t_loss += 0.5) {
       TrackFilter f({.jerk_density = 4.0, .restart_velocity_sigma = restart_sigma});
-      auto feed = [&](double t) {  // box-ranged from 5 m behind, 1.5 m below, as in the coast test
-        const sim::TargetState c = carrier(t);
-        const Eigen::Vector3d cam =
-            c.position - 5.0 * c.velocity.normalized() - Eigen::Vector3d(0, 0, 1.5);
-        const Eigen::Vector3d ray = (c.position - cam).normalized();
-        const double sa = 0.12 * (c.position - cam).norm(), sx = 0.08;
-        const Eigen::Vector3d e1 = ray.cross(Eigen::Vector3d::UnitZ()).normalized(),
-                              e2 = ray.cross(e1);
+      auto feed = [&](double t) {  // box-ranged, as in the coast test
+        const BoxRanged m = box_ranged(carrier(t), rng, n01);
         f.predict(t);
-        f.update(t, c.position + sa * n01(rng) * ray + sx * n01(rng) * e1 + sx * n01(rng) * e2,
-                 mission::detail::ray_covariance(ray, sa, sx));
+        f.update(t, m.z, m.R);
       };
       for (double t = 0.0; t < t_loss; t += 0.05) feed(t);
       const double t_back = t_loss + 1.2, t_valid = t_back + 0.1;  // 3rd update after the restart

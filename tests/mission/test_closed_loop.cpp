@@ -2,6 +2,7 @@
 // seeded and short: the target is found and the ball caught within ~2 simulated minutes.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <memory>
 
 #include "flytrap/mission/mission.hpp"
@@ -10,13 +11,15 @@ using namespace flytrap;
 using flytrap::mission::MissionRunner;
 using flytrap::mission::MissionSettings;
 using flytrap::mission::TrialResult;
+using flytrap::mission::State;
 
 namespace {
 // seeds whose layouts put a catch inside the short trials (chosen once, fixed: regression runs)
-// re-chosen when the behaviour changes (last: restarted tracks keep the lost track's velocity):
-// the first seed with a clean catch inside 120 s in
+// re-chosen when the behaviour changes (last: the catch guard reset on state entry, DELIVER's
+// break-away): the first seed with a clean catch inside 120 s in
 // `flytrap-mission --trials 12|40 --target-speed 5|8 --wind calm --duration 120`
-// (5 m/s: 7 of seeds 1-12 catch, the first seed 1; 8 m/s: 8 of seeds 1-12, the first seed 1)
+// (5 m/s: 10 of seeds 1-12 catch, none collides, the first seed 1; 8 m/s: 8 of seeds 1-12,
+// the first seed 1)
 constexpr std::uint64_t kSeed5 = 1;
 constexpr std::uint64_t kSeed8 = 1;
 constexpr std::uint64_t kSeedBalloons = 1;
@@ -31,11 +34,30 @@ sim::Scenario scenario(std::uint64_t seed, double speed, double duration,
   return sc;
 }
 
-TrialResult run(const sim::Scenario& sc, const MissionSettings& ms = {}) {
+// Run a trial and keep the runner (its log).
+std::unique_ptr<MissionRunner> run_runner(const sim::Scenario& sc, const MissionSettings& ms = {}) {
   auto runner = std::make_unique<MissionRunner>();
   const Result r = runner->setup(sc, ms);
   EXPECT_TRUE(r.ok()) << r.message.c_str();
-  return runner->run();
+  runner->run();
+  return runner;
+}
+
+// Every attempt starts after a second in FOLLOW_SHORT_RANGE (the runner's settling rule in the
+// FSM guard), also after a miss: the log (20 Hz) shows that state through the second before it.
+void expect_attempts_start_settled(const MissionRunner& runner) {
+  const auto& log = runner.log();
+  ASSERT_FALSE(log.empty());
+  for (const auto& a : runner.result().attempt_log) {
+    int samples = 0;
+    for (const auto& x : log) {
+      if (x.t <= a.start_s - 0.95 || x.t >= a.start_s - 0.05) continue;
+      ++samples;
+      EXPECT_EQ(x.state, State::FOLLOW_SHORT_RANGE)
+          << "attempt at " << a.start_s << " s: " << mission::to_string(x.state) << " at " << x.t << " s";
+    }
+    EXPECT_GE(samples, 15) << "attempt at " << a.start_s << " s";
+  }
 }
 
 void expect_clean_catch(const TrialResult& r) {
@@ -51,15 +73,18 @@ void expect_clean_catch(const TrialResult& r) {
 }  // namespace
 
 TEST(MissionClosedLoop, CatchesTheBallAt5mpsCalm) {
-  const TrialResult r = run(scenario(kSeed5, 5.0, 120.0));
+  const auto runner = run_runner(scenario(kSeed5, 5.0, 120.0));
+  const TrialResult& r = runner->result();
   expect_clean_catch(r);
   EXPECT_EQ(r.end_reason, "done");  // delivered and landed within the trial
   EXPECT_TRUE(r.delivered);
+  expect_attempts_start_settled(*runner);
 }
 
 TEST(MissionClosedLoop, CatchesTheBallAt8mpsCalm) {
-  const TrialResult r = run(scenario(kSeed8, 8.0, 120.0));
-  expect_clean_catch(r);
+  const auto runner = run_runner(scenario(kSeed8, 8.0, 120.0));
+  expect_clean_catch(runner->result());
+  expect_attempts_start_settled(*runner);
 }
 
 // The balloon sub-mission: balloons popped by passes over the pole tops, never touching a pole.
@@ -115,6 +140,11 @@ TEST(MissionClosedLoop, BadInputIsReportedNotCrashed) {
   r = runner->setup(scenario(1, 5.0, 30.0), ms);
   EXPECT_EQ(r.status, Status::InvalidInput);
   EXPECT_NE(r.message.view().find("control_rate"), std::string_view::npos) << r.message.c_str();
+  ms = MissionSettings{};
+  ms.guidance.break_away_drop = NAN;
+  r = runner->setup(scenario(1, 5.0, 30.0), ms);
+  EXPECT_EQ(r.status, Status::InvalidInput);
+  EXPECT_NE(r.message.view().find("break_away_drop"), std::string_view::npos) << r.message.c_str();
   EXPECT_FALSE(runner->step());  // never set up: no trial to run
 }
 
@@ -157,21 +187,34 @@ MissionSettings intercept_settings() {
   return ms;
 }
 // the first of seeds 1-12 the intercept catches within an attempt under 2 m/s (re-checked with
-// restarted tracks keeping the lost track's velocity: 6 of seeds 1-12 catch; seed 1 at 2.44 m/s,
-// seed 4 at 1.89 m/s)
-constexpr std::uint64_t kSeedIntercept8 = 4;
+// the guard reset on state entry: 5 of seeds 1-12 catch; seed 1 at 2.44 m/s, seed 4 outside an
+// attempt, seed 7 within one at 1.62 m/s)
+constexpr std::uint64_t kSeedIntercept8 = 7;
 }  // namespace
 
 // Measured: ~30-50 % of 8 m/s light-wind trials end in a catch within the 110 s ball time (see
 // docs/results.md), so this asserts one seeded catch, low relative speed, no collision.
 TEST(MissionClosedLoop, InterceptCatchesAt8mpsLightWind) {
-  const TrialResult r = run(scenario(kSeedIntercept8, 8.0, 150.0, sim::WindPreset::Light), intercept_settings());
+  const auto runner = run_runner(scenario(kSeedIntercept8, 8.0, 150.0, sim::WindPreset::Light), intercept_settings());
+  const TrialResult& r = runner->result();
   expect_clean_catch(r);
+  expect_attempts_start_settled(*runner);
+  // the guard let each attempt start only with the path learned: its planner ran (before the
+  // guard's fix, a detector's BALL_DETECTED started attempts with no fit, which never planned)
+  for (const auto& a : r.attempt_log)
+    EXPECT_GE(a.plan_stats.plans + a.plan_stats.plan_failures, 1) << "attempt at " << a.start_s << " s";
   EXPECT_EQ(r.end_reason, "caught");
   ASSERT_FALSE(r.attempt_log.empty());
   EXPECT_TRUE(r.attempt_log.back().caught);
   EXPECT_GE(r.capture_relative_speed, 0.0);
   EXPECT_LT(r.capture_relative_speed, 2.0);  // arrives with the ball's velocity (+0.4 m/s rise)
+  // the attempt log carries what the planner did: the catch flew a plan found at the start (the
+  // FSM guard had just found one)
+  const mission::AttemptPlanStats& ps = r.attempt_log.back().plan_stats;
+  EXPECT_TRUE(ps.reported);
+  EXPECT_GE(ps.plans, 1);
+  ASSERT_TRUE(std::isfinite(ps.first_plan_s));
+  EXPECT_LT(ps.first_plan_s, 0.1);
 }
 
 TEST(MissionClosedLoop, InterceptSameSeedSameResult) {

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "flytrap/mission/events.hpp"
 #include "flytrap/mission/fsm.hpp"
@@ -331,6 +332,40 @@ TEST(ReferenceTest, TracksAConstantVelocityGoalWithoutLag) {
   EXPECT_LE(max_acc, 6.0 + 1e-9);
   // the horizon table extrapolates the moving goal
   EXPECT_NEAR(r.sample(t + 1.0).p.x(), 5 * (t + 1) - 10, 1e-2);
+}
+
+// Just after a catch the vehicle is under the target (the ball 1.45 m under it is in the cage),
+// moving with it and rising into the ball; here the target also sinks at 0.6 m/s. Straight to
+// the delivery zone (50 m behind) the capped reference spends its acceleration on braking and
+// keeps rising into the sinking target; breaking away first (brake and sink) stops the rise
+// sooner. The reference is flown perfectly here (the vehicle is where it is).
+TEST(GuidanceTest, DeliverFirstBreaksAwayFromUnderTheTarget) {
+  auto closest = [](double break_away_time) {
+    GuidanceRig rig;
+    rig.gs.break_away_time = break_away_time;
+    const Guidance g{rig.gs, rig.sp, rig.chase};
+    const Eigen::Vector3d target0(60, 20, 11.75), vt(5, 0, -0.6), zone(10, 20, 0);
+    ReferenceGenerator r;
+    r.reset(0.0, target0 - Eigen::Vector3d(0, 0, 1.75), Eigen::Vector3d(5, 0, 0.9), 0.0);
+    double d_min = INFINITY;
+    const double dt = 0.01;
+    for (int k = 1; k <= 300; ++k) {
+      const double t = k * dt;
+      GuidanceInput in;
+      in.time_s = in.state_time_s = t;
+      in.position = r.position();
+      in.velocity = r.velocity();
+      r.update(t, dt, g.deliver(in, zone), 2.0, 0.05);
+      d_min = std::min(d_min, (target0 + vt * t - r.position()).norm());
+    }
+    return d_min;
+  };
+  const double with = closest(GuidanceSettings{}.break_away_time), without = closest(0.0);
+  std::printf("closest CoM to target in the first 3 s of DELIVER: %.2f m breaking away, %.2f m without\n", with, without);
+  // measured: 1.40 m breaking away (the rise is stopped within ~0.6 s), 1.06 m without; the
+  // keep-out's margin under a target is 1.3 m
+  EXPECT_GT(with, 1.3);
+  EXPECT_LT(without, 1.2);  // the scenario does close in without the break-away
 }
 
 TEST(GuidanceTest, ReferenceCapsAreWithinTheTiltLimit) {

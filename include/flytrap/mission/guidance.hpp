@@ -23,6 +23,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <string_view>
@@ -195,6 +196,11 @@ struct GuidanceSettings {
   /// at 5.5 the reference lagged its plan in the last metres (22/100 trials at 8 m/s light wind
   /// instead of 29/100 with 10), so it keeps the earlier cap.
   double ref_accel_intercept = 10.0;
+  // DELIVER: the catch leaves the vehicle under the target, moving with it and rising into the
+  // ball; heading straight for the zone (a goal metres away horizontally takes all of the capped
+  // acceleration) it kept rising and the target sank onto it (15 of 75 catches at 5 m/s calm).
+  double break_away_time = 1.5;  ///< DELIVER first brakes and sinks for this long [s]
+  double break_away_drop = 3.0;  ///< ... its goal this far under the vehicle [m]
 };
 
 /// The inputs every guidance rule reads.
@@ -332,6 +338,21 @@ constexpr std::string_view to_string(InterceptStrategy s) noexcept {
   return "unknown";
 }
 
+/// What a strategy's planner did during one attempt (for the attempt log; a strategy without a
+/// planner of its own reports nothing). Counts since the attempt's begin().
+struct AttemptPlanStats {
+  bool reported = false;       ///< false: the strategy keeps no such statistics
+  int plans = 0;               ///< new plans found (a re-plan keeping the intercept time is not counted)
+  int aborts = 0;              ///< plans given up (see last_abort)
+  int replans_failed = 0;      ///< re-plans of a committed plan that found none (the old plan was kept)
+  int plan_failures = 0;       ///< calls for a new intercept time that found none
+  double first_plan_s = NAN;   ///< first plan, seconds after begin() (NaN: none)
+  const char* last_abort = "";
+  /// The last failed planning call's rejected candidates: outside the arena, polynomial solve,
+  /// speed/acceleration limits, too close to the target's body, not under the ball.
+  std::array<int, 5> last_rejections{};
+};
+
 /// A catch strategy: begins a plan when CATCH_BALL is entered, gives the goal every tick, and
 /// says when and why the plan is over (so the runner raises CATCH_MISSED if no catch happened).
 class CatchStrategy {
@@ -345,6 +366,8 @@ class CatchStrategy {
   [[nodiscard]] virtual bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const = 0;
   /// Called at the guidance rate in every state (a strategy that learns from the track does so here).
   virtual void observe(const GuidanceInput& in) const { (void)in; }
+  /// For the attempt log: what the strategy's planner did since the attempt began.
+  [[nodiscard]] virtual AttemptPlanStats plan_stats() const { return {}; }
   /// For logs and plots: the planned CoM position and the predicted ball at time t (false: none).
   virtual bool debug(double t, Eigen::Vector3d& planned, Eigen::Vector3d& predicted_ball) const {
     (void)t;
@@ -553,7 +576,14 @@ class Guidance {
   }
 
   /// DELIVER: to the delivery zone at a moderate speed and altitude.
+  /// It first breaks away from the target for `break_away_time`: brakes and sinks.
   [[nodiscard]] Goal deliver(const GuidanceInput& in, const Eigen::Vector3d& zone) const {
+    if (in.state_time_s < s_.break_away_time)  // a goal under the vehicle, at rest
+      return Goal{.position = in.position - s_.break_away_drop * Eigen::Vector3d::UnitZ(),
+                  .yaw = in.yaw,
+                  .max_speed = std::max(in.velocity.norm(), 6.0),
+                  .max_accel = s_.ref_accel_fast,
+                  .stiffness = 1.5};
     Goal g;
     g.position = Eigen::Vector3d(zone.x(), zone.y(), 4.0);
     const Eigen::Vector3d d = g.position - in.position;

@@ -68,6 +68,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
     feasible_cache_ = false;
     correction_.setZero();
     last_plan_s_ = -INFINITY;
+    begin_s_ = first_plan_s_ = NAN;
   }
 
   void observe(const GuidanceInput& in) const override {
@@ -92,6 +93,8 @@ class InterceptCatchStrategy final : public CatchStrategy {
 
   void begin(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
     ig_.reset();
+    begin_s_ = in.time_s;
+    first_plan_s_ = NAN;
     plan = CatchPlan{};
     plan.active = true;
     plan.start_time_s = in.time_s;
@@ -155,6 +158,19 @@ class InterceptCatchStrategy final : public CatchStrategy {
     return feasible_cache_;
   }
 
+  [[nodiscard]] AttemptPlanStats plan_stats() const override {
+    AttemptPlanStats st;
+    st.reported = true;
+    st.plans = ig_.plans();
+    st.aborts = ig_.aborts();
+    st.replans_failed = ig_.replans_failed();
+    st.plan_failures = ig_.plan_failures();
+    st.first_plan_s = first_plan_s_ - begin_s_;
+    st.last_abort = ig_.last_abort();
+    st.last_rejections = ig_.last_rejections();
+    return st;
+  }
+
   bool debug(double t, Eigen::Vector3d& planned, Eigen::Vector3d& predicted_ball) const override {
     if (!learner_.last_fit().accepted) return false;
     predicted_ball = learner_.predict_ball(t, s_.planner.tether, s_.planner.gravity);
@@ -175,8 +191,10 @@ class InterceptCatchStrategy final : public CatchStrategy {
  private:
   bool update(const GuidanceInput& in) const {
     const bool ok = ig_.update(learner_, in.time_s, in.position, in.velocity, Eigen::Vector3d::Zero());
+    const bool tracking = ok && ig_.phase() == InterceptGuidance::Phase::Tracking;
     if (ok) last_plan_s_ = in.time_s;
-    return ok && ig_.phase() == InterceptGuidance::Phase::Tracking;
+    if (tracking && std::isnan(first_plan_s_)) first_plan_s_ = in.time_s;
+    return tracking;
   }
 
   InterceptStrategySettings s_;
@@ -187,6 +205,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
   mutable bool feasible_cache_ = false;
   mutable Eigen::Vector3d correction_ = Eigen::Vector3d::Zero();
   mutable double last_plan_s_ = -INFINITY;
+  mutable double begin_s_ = NAN, first_plan_s_ = NAN;  // the attempt's begin() and first plan
 };
 
 }  // namespace flytrap::mission

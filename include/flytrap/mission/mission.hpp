@@ -107,6 +107,11 @@ struct MissionSettings {
                            "catch_plan_mean_speed > 0.1 m/s");
     if (!(guidance.ref_accel_fast > 0.5 && guidance.ref_accel_catch > 0.5))
       return Result::error(Status::InvalidInput, "mission.guidance: ref_accel_fast and ref_accel_catch must be > 0.5 m/s^2");
+    if (!(guidance.break_away_time >= 0 && guidance.break_away_time <= 10 && guidance.break_away_drop >= 0 &&
+          guidance.break_away_drop <= 10))
+      return Result::error(Status::InvalidInput,
+                           "mission.guidance: break_away_time (%g s) and break_away_drop (%g m) must be in [0, 10]",
+                           guidance.break_away_time, guidance.break_away_drop);
     if (!(max_wall_s > 0)) return Result::error(Status::InvalidInput, "mission.max_wall_s must be > 0");
     if (!(target_keepout >= 0 && target_keepout_below >= 0 && target_keepout_memory >= 0))
       return Result::error(Status::InvalidInput,
@@ -169,6 +174,7 @@ struct AttemptRecord {
   double vel_along = NAN, vel_cross = NAN, vel_vertical = NAN;
   double vel_rms_along = NAN, vel_rms_cross = NAN, vel_rms_vertical = NAN;
   PlanEnd end = PlanEnd::Running;  ///< why the plan ended (Running: it caught, or the state was left)
+  AttemptPlanStats plan_stats;     ///< what the strategy's planner did (intercept only)
 };
 
 struct TrialResult {
@@ -614,6 +620,11 @@ class MissionRunner {
   void on_state_entry() {
     state_entry_s_ = world_.time();
     const State s = fsm_.state();
+    // The guard `catch_feasible` is computed by housekeeping_events() in FOLLOW_SHORT_RANGE only.
+    // A value from an earlier stay (or the context's default) must not let a detector's
+    // BALL_DETECTED, dispatched before this stay's first check, start an attempt: a fifth of
+    // the intercept's missed attempts started so, before its path fit was even accepted.
+    ctx_.catch_feasible = false;
     events_.set_tracking(s == State::FOLLOW_LONG_RANGE ? FrameResult::Detector::LongRange
                                                        : FrameResult::Detector::ShortRange);
     if (s == State::CATCH_BALL) {
@@ -647,6 +658,7 @@ class MissionRunner {
     if (a.end_s > 0) return;
     a.end_s = world_.time();
     a.caught = caught;
+    a.plan_stats = guidance_->strategy().plan_stats();
     if (caught && world_.stats().capture_relative_speed >= 0) a.relative_speed = world_.stats().capture_relative_speed;
   }
 
@@ -796,9 +808,11 @@ class MissionRunner {
     g.box_min = Eigen::Vector3d(m, m, s == State::LAND ? -1.0 : ms_.guidance.min_altitude);
     g.box_max = Eigen::Vector3d(sc_.arena.size.x() - m, sc_.arena.size.y() - m, sc_.arena.size.z() - m);
     if (s == State::START_STATE || s == State::TAKE_OFF) g.box_min.z() = -1.0;
-    // keep-out of the target's body: near it (horizontally), stay well below it
+    // keep-out of the target's body: near it (horizontally), stay well below it; also with the
+    // ball caught: the catch leaves the vehicle under the target, rising into the ball (without
+    // it, 15 of 75 catches at 5 m/s calm hit the target in the first second of DELIVER)
     const double top = keepout_.ceiling(t, in.target, own_p_, g.box_min.z(), s == State::CATCH_BALL ? &in.ball : nullptr);
-    if (!world_.ball_caught()) g.box_max.z() = std::min(g.box_max.z(), top);
+    g.box_max.z() = std::min(g.box_max.z(), top);
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;
     if (s == State::SEARCH) search_clock_ += replan_every_ * dt_;

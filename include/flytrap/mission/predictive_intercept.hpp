@@ -446,6 +446,9 @@ class InterceptGuidance {
       ++plans_;
       return true;
     }
+    ++plan_failures_;
+    last_rejections_ = {scratch_.rejected_arena, scratch_.rejected_solve, scratch_.rejected_limits,
+                        scratch_.rejected_clearance, scratch_.rejected_below};
     if (phase_ == Phase::Tracking) abort(now, "no feasible intercept");
     return false;
   }
@@ -458,7 +461,9 @@ class InterceptGuidance {
   }
   void reset() {
     phase_ = Phase::Idle;
-    plans_ = aborts_ = replans_failed_ = 0;
+    plans_ = aborts_ = replans_failed_ = plan_failures_ = 0;
+    last_abort_ = "";
+    last_rejections_ = {};
   }
 
   [[nodiscard]] Phase phase() const { return phase_; }
@@ -467,6 +472,10 @@ class InterceptGuidance {
   [[nodiscard]] int aborts() const { return aborts_; }
   [[nodiscard]] const char* last_abort() const { return last_abort_; }
   [[nodiscard]] int replans_failed() const { return replans_failed_; }
+  /// Calls for a new intercept time that found none, and the last one's rejected candidates
+  /// (arena, solve, limits, clearance, below; as in InterceptPlan).
+  [[nodiscard]] int plan_failures() const { return plan_failures_; }
+  [[nodiscard]] const std::array<int, 5>& last_rejections() const { return last_rejections_; }
   [[nodiscard]] const Message& last_replan_failure() const { return last_replan_failure_; }
   [[nodiscard]] InterceptPlanner& planner() { return planner_; }
 
@@ -476,8 +485,9 @@ class InterceptGuidance {
   InterceptPlan plan_, scratch_;
   Phase phase_ = Phase::Idle;
   double next_replan_ = -INFINITY, retry_at_ = -INFINITY;
-  int plans_ = 0, aborts_ = 0, replans_failed_ = 0;
+  int plans_ = 0, aborts_ = 0, replans_failed_ = 0, plan_failures_ = 0;
   const char* last_abort_ = "";
+  std::array<int, 5> last_rejections_{};
   Message last_replan_failure_;
 };
 
