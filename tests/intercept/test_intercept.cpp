@@ -109,7 +109,7 @@ TEST(InterceptPlanner, InfeasibleAndNotReadyAreReported) {
 
 TEST(InterceptGuidance, CountsFailedPlansAndWhyTheirCandidatesWereRejected) {
   // The mission's attempt log reports these: a planning call that finds nothing is counted, and
-  // the rejections of its candidates say why (here all on the acceleration limit).
+  // the rejections of its candidates say why (here mostly the acceleration limit).
   Scene scene(8.0);
   InterceptSettings st;
   st.a_max = 0.3;
