@@ -5,6 +5,7 @@
 
 #include <memory>
 
+#include "flytrap/mission/intercept_strategy.hpp"
 #include "flytrap/mission/predictive_intercept.hpp"
 #include "support/alloc_guard.hpp"
 #include "support/lemniscate_track.hpp"
@@ -12,10 +13,12 @@
 using flytrap::Stamp;
 using flytrap::Status;
 using flytrap::est::PathLearner;
+using flytrap::mission::InterceptCatchStrategy;
 using flytrap::mission::InterceptGuidance;
 using flytrap::mission::InterceptPlan;
 using flytrap::mission::InterceptPlanner;
 using flytrap::mission::InterceptSettings;
+using flytrap::mission::InterceptStrategySettings;
 
 namespace {
 
@@ -177,6 +180,50 @@ TEST(InterceptGuidance, AbortsWhenTheFitIsLostAndRetriesLater) {
   EXPECT_EQ(guidance.aborts(), 1);
   EXPECT_STREQ(guidance.last_abort(), "path fit rejected");
   EXPECT_FALSE(guidance.update(*scene.learner, now + 4.5, p, z, z));  // inside the retry delay
+}
+
+TEST(InterceptCatchStrategy, RisesOnThroughTheBallAfterTheInterceptThenDrops) {
+  // The plan puts the cage centre on the ball at t_intercept, rising at rise_speed; the ball is
+  // inside the 0.24 m cage from 0.12 m below its centre to 0.12 m above, so the cage must go on
+  // rising past t_intercept for as long as it rose into it (0.3 s at 0.4 m/s) before it drops
+  // away. (It dropped at once before: the misses had the ball 0.13 m above the cage centre.)
+  Scene scene(8.0, 0.0);
+  InterceptStrategySettings st;
+  st.planner = InterceptSettings{};  // the planner's defaults (intercepts up to 14 s ahead), as above
+  const InterceptCatchStrategy strategy(st);
+  flytrap::mission::GuidanceInput in;
+  in.target.valid = true;
+  in.target.position_sigma = 0.1;
+  in.target.age_s = 0.0;
+  for (size_t k = 0; k < scene.track.tau.size() && scene.track.tau[k] <= 40.0; ++k) {
+    in.time_s = scene.track.tau[k];
+    in.target.position = scene.track.measured[k];
+    strategy.observe(in);
+  }
+  ASSERT_TRUE(strategy.learner().last_fit().accepted);
+  in.position = Eigen::Vector3d(50, 5, 4);
+  const flytrap::mission::GuidanceSettings gs;
+  flytrap::mission::CatchPlan plan;
+  strategy.begin(in, gs, plan);
+  ASSERT_EQ(strategy.intercept_guidance().phase(), InterceptGuidance::Phase::Tracking);
+  const InterceptPlan& p = strategy.intercept_guidance().plan();
+  const double t_int = p.t_intercept;
+  const Eigen::Vector3d e3 = Eigen::Vector3d::UnitZ(), vb = p.ball_velocity;
+  const double rise = st.planner.rise_speed;
+  in.time_s = t_int;  // inside commit_time the guidance flies its plan to the end (no re-plan)
+  const Eigen::Vector3d g0 = strategy.goal(in, gs, plan).position;
+  for (double past : {0.1, 0.2, 0.29}) {
+    in.time_s = t_int + past;
+    const flytrap::mission::Goal g = strategy.goal(in, gs, plan);
+    EXPECT_LT((g.position - (g0 + (vb + rise * e3) * past)).norm(), 1e-6) << "past " << past;
+    EXPECT_LT((g.velocity - (vb + rise * e3)).norm(), 1e-9);
+  }
+  in.time_s = t_int + st.rise_through + 0.15;  // then it drops at 2 m/s below the ball's path (0.3 m here)
+  const flytrap::mission::Goal g = strategy.goal(in, gs, plan);
+  const Eigen::Vector3d expected = g0 + vb * (st.rise_through + 0.15) + (rise * st.rise_through - 0.3) * e3 -
+                                   rise * st.lead_time * e3;  // the lead term loses the rise
+  EXPECT_LT((g.position - expected).norm(), 1e-6);
+  EXPECT_LT((g.velocity - vb).norm(), 1e-9);
 }
 
 TEST(InterceptPlanner, PlanAllocatesNothing) {

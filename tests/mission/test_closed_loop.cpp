@@ -145,6 +145,11 @@ TEST(MissionClosedLoop, BadInputIsReportedNotCrashed) {
   r = runner->setup(scenario(1, 5.0, 30.0), ms);
   EXPECT_EQ(r.status, Status::InvalidInput);
   EXPECT_NE(r.message.view().find("break_away_drop"), std::string_view::npos) << r.message.c_str();
+  ms = MissionSettings{};
+  ms.intercept.rise_through = 1.0;  // longer than the attempt's pass_time
+  r = runner->setup(scenario(1, 5.0, 30.0), ms);
+  EXPECT_EQ(r.status, Status::InvalidInput);
+  EXPECT_NE(r.message.view().find("rise_through"), std::string_view::npos) << r.message.c_str();
   EXPECT_FALSE(runner->step());  // never set up: no trial to run
 }
 
@@ -186,10 +191,10 @@ MissionSettings intercept_settings() {
   ms.end_at_catch = true;
   return ms;
 }
-// the first of seeds 1-12 the intercept catches within an attempt under 2 m/s (re-checked with
-// the guard reset on state entry: 5 of seeds 1-12 catch; seed 1 at 2.44 m/s, seed 4 outside an
-// attempt, seed 7 within one at 1.62 m/s)
-constexpr std::uint64_t kSeedIntercept8 = 7;
+// the first of seeds 1-12 the intercept catches cleanly within an attempt under 2 m/s
+// (re-checked with the cage rising on through the ball past the intercept time: 5 of seeds
+// 1-12 catch; seed 3 at 1.84 m/s but with a collision, seed 4 within an attempt at 0.40 m/s)
+constexpr std::uint64_t kSeedIntercept8 = 4;
 }  // namespace
 
 // Measured: ~30-50 % of 8 m/s light-wind trials end in a catch within the 110 s ball time (see

@@ -13,7 +13,9 @@
 //    reference (position, velocity, acceleration) at the current time, plus a terminal
 //    correction: the low-passed difference between the measured ball (the camera's ball filter)
 //    and the learned prediction of it, so the last metres follow the measured ball rather than
-//    the model (the fit's phase error is ~0.2-0.3 m, more than the 0.17 m cage radius).
+//    the model (the fit's phase error is ~0.2-0.3 m, more than the 0.17 m cage radius). Past the
+//    intercept time the goal keeps the ball's velocity and the cage rises on through the ball
+//    for `rise_through` (as long as it rose into the cage), then drops away.
 //  - finished(): Completed once the intercept time has passed by `pass_time`, NoPlan after
 //    `max_no_plan` without a plan.
 //
@@ -44,6 +46,9 @@ struct InterceptStrategySettings {
   double max_track_sigma = 1.0;     ///< only well-tracked target estimates are learned from [m]
   double feasibility_period = 0.5;  ///< the FSM guard's planner check is cached this long [s]
   double pass_time = 0.4;           ///< the attempt ends this long after the intercept time [s]
+  /// the cage keeps rising at the planner's rise_speed this long past the intercept time before
+  /// it drops away [s]
+  double rise_through = 0.3;
   double max_no_plan = 1.5;         ///< ... or after this long without a plan [s]
   double correction_tau = 0.3;      ///< low-pass time constant of the measured-minus-predicted ball [s]
   double correction_max = 1.5;      ///< larger corrections are clamped [m]
@@ -121,9 +126,13 @@ class InterceptCatchStrategy final : public CatchStrategy {
     Eigen::Vector3d pos, vel, acc;
     p.reference(in.time_s, pos, vel, acc);
     const double to_go = p.t_intercept - in.time_s;
-    if (to_go < 0) {  // past the intercept: keep the ball's velocity, drop below the tether
-      pos += p.ball_velocity * (-to_go) - std::min(1.0, -to_go * 2.0) * Eigen::Vector3d::UnitZ();
-      vel = p.ball_velocity;
+    if (to_go < 0) {  // past the intercept: keep the ball's velocity, rise on through it, then drop
+      const double past = -to_go;
+      const bool rising = past < s_.rise_through;
+      const double rise = std::min(past, s_.rise_through) * s_.planner.rise_speed;
+      const double drop = std::min(1.0, (past - std::min(past, s_.rise_through)) * 2.0);
+      pos += p.ball_velocity * past + (rise - drop) * Eigen::Vector3d::UnitZ();
+      vel = p.ball_velocity + (rising ? s_.planner.rise_speed : 0.0) * Eigen::Vector3d::UnitZ();
       acc.setZero();
     }
     g.position = pos + vel * s_.lead_time + correction_;

@@ -112,6 +112,11 @@ struct MissionSettings {
       return Result::error(Status::InvalidInput,
                            "mission.guidance: break_away_time (%g s) and break_away_drop (%g m) must be in [0, 10]",
                            guidance.break_away_time, guidance.break_away_drop);
+    if (!(intercept.pass_time > 0 && intercept.pass_time <= 2 && intercept.rise_through >= 0 &&
+          intercept.rise_through <= intercept.pass_time))
+      return Result::error(Status::InvalidInput,
+                           "mission.intercept: pass_time (%g s) must be in (0, 2] and rise_through (%g s) in [0, pass_time]",
+                           intercept.pass_time, intercept.rise_through);
     if (!(max_wall_s > 0)) return Result::error(Status::InvalidInput, "mission.max_wall_s must be > 0");
     if (!(target_keepout >= 0 && target_keepout_below >= 0 && target_keepout_memory >= 0))
       return Result::error(Status::InvalidInput,
