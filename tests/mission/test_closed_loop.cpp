@@ -192,9 +192,9 @@ MissionSettings intercept_settings() {
   return ms;
 }
 // the first of seeds 1-12 the intercept catches cleanly within an attempt under 2 m/s
-// (re-checked with the cage rising on through the ball past the intercept time: 5 of seeds
-// 1-12 catch; seed 3 at 1.84 m/s but with a collision, seed 4 within an attempt at 0.40 m/s)
-constexpr std::uint64_t kSeedIntercept8 = 4;
+// (re-checked when the turbulence got a random stream of its own, twelfth session: 8 of seeds
+// 1-12 catch; seed 2 within its first attempt at 1.75 m/s)
+constexpr std::uint64_t kSeedIntercept8 = 2;
 }  // namespace
 
 // Measured: ~30-50 % of 8 m/s light-wind trials end in a catch within the 110 s ball time (see

@@ -283,3 +283,36 @@ TEST(SimWorld, WindPushesTheTargetOffItsPlanBoundedly) {
   EXPECT_LT(max_off, 1.5);    // but its position loop holds it near the plan
   EXPECT_LT(max_vel_err, 0.5);  // velocity consistent with the motion (backward difference)
 }
+
+// A trial's wind must not depend on how long it is set to run: the gusts a longer duration
+// holds are drawn from their own stream, after the same first ones, and the turbulence has a
+// stream of its own (it was seeded from the gusts' stream after them, so 150 s and 900 s trials
+// of one seed had different turbulence from t = 0).
+TEST(SimWorld, WindDoesNotDependOnTheTrialDuration) {
+  Scenario short_sc, long_sc;
+  short_sc.seed = long_sc.seed = 11;
+  short_sc.wind.preset = long_sc.wind.preset = WindPreset::Light;
+  short_sc.duration = 150.0;
+  long_sc.duration = 900.0;
+  World a, b;
+  ASSERT_TRUE(a.reset(short_sc));
+  ASSERT_TRUE(b.reset(long_sc));
+  const WindSettings &ga = a.wind_field(), &gb = b.wind_field();
+  ASSERT_GT(ga.gust_count, 0);
+  ASSERT_GT(gb.gust_count, ga.gust_count);
+  for (int i = 0; i < ga.gust_count; ++i) {
+    const auto k = static_cast<std::size_t>(i);
+    EXPECT_EQ(ga.gusts[k].start_time, gb.gusts[k].start_time) << "gust " << i;
+    EXPECT_EQ(ga.gusts[k].amplitude, gb.gusts[k].amplitude) << "gust " << i;
+  }
+  // gusts keep coming through a long trial (they stopped after the 8th, at about 160 s)
+  EXPECT_GT(gb.gusts[static_cast<std::size_t>(gb.gust_count - 1)].start_time, 600.0);
+  for (int i = 0; i < 1000; ++i) {
+    const Command cmd = scripted(a.time());
+    ASSERT_TRUE(a.step(0.01, cmd));
+    ASSERT_TRUE(b.step(0.01, cmd));
+    expect_bits_equal(a.wind_at_interceptor(), b.wind_at_interceptor());
+    expect_bits_equal(a.wind_at_ball(), b.wind_at_ball());
+  }
+  expect_bits_equal(a.interceptor().position, b.interceptor().position);
+}

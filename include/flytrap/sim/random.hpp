@@ -21,6 +21,7 @@ enum class Stream : std::uint32_t {
   LongRange = 9,
   Wind = 10,
   Calibration = 11,  ///< fixed-seed stream for the IOU calibration (independent of the seed)
+  Turbulence = 12,   ///< the two Dryden generators' seeds (the gusts draw from Wind)
 };
 
 inline std::mt19937 make_stream(std::uint64_t seed, Stream s) {

@@ -93,7 +93,7 @@ inline DrydenScales dryden_scales(const DrydenSettings& s, double altitude_m) no
 
 /// Everything that defines a wind field. A plain aggregate; presets below.
 struct WindSettings {
-  static constexpr int kMaxGusts = 8;
+  static constexpr int kMaxGusts = 64;  ///< a 900 s trial draws 45 on average (one per 20 s)
 
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();  ///< constant wind (m/s, world ENU)
   DrydenSettings dryden;

@@ -107,12 +107,15 @@ class World {
     if (Result r = target_.setup(sc.target, sc.arena, layout, jitter); !r) return r;
     if (Result r = place_balloons(); !r) return r;
     {
-      Rng wr(make_stream(sc.seed, Stream::Wind));
-      const WindSettings ws = wind_settings(sc.wind, sc.duration, wr);
+      // The gusts and the turbulence draw from streams of their own: how many gusts a trial's
+      // duration holds must not change its turbulence (nor its first gusts).
+      Rng gusts(make_stream(sc.seed, Stream::Wind));
+      Rng turbulence(make_stream(sc.seed, Stream::Turbulence));
+      const WindSettings ws = wind_settings(sc.wind, sc.duration, gusts);
       if (Result r = wind_vehicle_.set_settings(ws); !r) return r;
       if (Result r = wind_ball_.set_settings(ws); !r) return r;
-      wind_vehicle_.reset(static_cast<std::uint32_t>(wr.engine()()));
-      wind_ball_.reset(static_cast<std::uint32_t>(wr.engine()()));
+      wind_vehicle_.reset(static_cast<std::uint32_t>(turbulence.engine()()));
+      wind_ball_.reset(static_cast<std::uint32_t>(turbulence.engine()()));
     }
     if (Result r = vehicle_.setup(sc.interceptor, sc.gravity, sc.physics_rate); !r) return r;
     constexpr double d2r = 3.14159265358979323846 / 180.0;
@@ -214,6 +217,8 @@ class World {
   /// Wind at the interceptor and at the ball/target at the last tick (truth).
   [[nodiscard]] const Vec3& wind_at_interceptor() const noexcept { return wind_vehicle_.velocity(); }
   [[nodiscard]] const Vec3& wind_at_ball() const noexcept { return wind_ball_.velocity(); }
+  /// The trial's wind field (mean, turbulence, gusts), the same at the interceptor and the ball.
+  [[nodiscard]] const WindSettings& wind_field() const noexcept { return wind_vehicle_.settings(); }
   [[nodiscard]] Vec3 gripper_center() const noexcept { return cage_center_world(vehicle_.state(), sc_.gripper); }
   [[nodiscard]] const Gimbal& gimbal() const noexcept { return gimbal_; }
   [[nodiscard]] const CameraIntrinsics& camera() const noexcept { return intrinsics_; }
