@@ -5,6 +5,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <tuple>
 
 #include "flytrap/control/nmpc_controller.hpp"
 #include "flytrap/control/reference.hpp"
@@ -222,12 +224,92 @@ TEST(NmpcController, TheHundredHertzCallDoesNotAllocate) {
       if (i == 1) ctrl.observe(plant.odometry());
     }
     if (k == 50) ctrl.set_weights(WeightPreset::Gentle);
+    if (k == 70) {  // the soft path too
+      const Eigen::Vector3d lo(-30, -30, -INFINITY), hi(30, 30, 9.9);  // under the circle's 10 m: kinks
+      ASSERT_TRUE(ctrl.set_position_bounds(lo, hi, 1000.0).ok());
+    }
   }
   auto z = plant.odometry();
   z.p.x() = NAN;
   ctrl.step(z, ref);  // the failure path too
   Eigen::internal::set_is_malloc_allowed(true);
   EXPECT_EQ(guard.allocations(), 0u);
+}
+
+// The braking climb (docs/results.md): a vehicle 1 m above a reference that also brakes from
+// 10 to 3 m/s climbs before it comes down (here from 10.7 m to 11.7 m, under 10.21 m only after
+// 4.6 s), because the tracking cost trades height for speed while the tilt is at its limit. A
+// soft ceiling 0.2 m over the reference (exact L1, 1000 per metre) brings it under the ceiling
+// in 0.7 s and then holds it there to 1 cm (300 per metre is below the bound's
+// multiplier here and lets it 0.1 m through), braking as fast.
+namespace {
+struct BrakingReference {  // from (0, 0, 10) at 3 m/s along x
+  flytrap::nmpc::ReferenceSample sample(double t) const {
+    flytrap::nmpc::ReferenceSample s;
+    s.p = Eigen::Vector3d(3.0 * t, 0, 10);
+    s.v = Eigen::Vector3d(3.0, 0, 0);
+    return s;
+  }
+};
+}  // namespace
+
+TEST(NmpcController, SoftCeilingHoldsWhileBraking) {
+  const double ceiling = 10.2;
+  double t_under[2], z_after[2], z_max[2];
+  for (int bounded = 0; bounded < 2; ++bounded) {
+    NmpcController ctrl;
+    if (bounded == 1) {
+      const Eigen::Vector3d lo = Eigen::Vector3d::Constant(-INFINITY), hi(INFINITY, INFINITY, ceiling);
+      ASSERT_TRUE(ctrl.set_position_bounds(lo, hi, 1000.0).ok());
+    }
+    Plant plant(PlantSettings{}, 3);
+    plant.state().head<3>() = Eigen::Vector3d(0, 0, 11);
+    plant.state().segment<3>(3) = Eigen::Vector3d(10, 0, 0);
+    t_under[bounded] = INFINITY;
+    z_after[bounded] = z_max[bounded] = -INFINITY;
+    auto event = [&](double t, Plant& p) {
+      const double z = p.state()(2);
+      z_max[bounded] = std::max(z_max[bounded], z);
+      if (!std::isfinite(t_under[bounded]) && z < ceiling + 0.01) t_under[bounded] = t;
+      if (std::isfinite(t_under[bounded])) z_after[bounded] = std::max(z_after[bounded], z);
+    };
+    const auto res = flytrap::test::run_closed_loop(ctrl, plant, BrakingReference{}, 8.0, 7.0, event);
+    EXPECT_EQ(res.failures, 0);
+    EXPECT_LT(res.final_error, 0.1) << "bounded " << bounded;  // and it still tracks the reference
+  }
+  ASSERT_TRUE(std::isfinite(t_under[0]));
+  EXPECT_GT(z_max[0], 11.3);  // the climb this is about (from 11 m)
+  EXPECT_LT(z_max[1], 11.0 + 1e-9);
+  EXPECT_LT(t_under[1], 0.7 * t_under[0]) << "with " << t_under[1] << " s, without " << t_under[0] << " s";
+  EXPECT_LT(t_under[1], 1.0);
+  EXPECT_LT(z_after[1], ceiling + 0.01);
+  RecordProperty("t_under_without_s", std::to_string(t_under[0]));
+  RecordProperty("t_under_with_s", std::to_string(t_under[1]));
+}
+
+TEST(NmpcController, BadPositionBoundsAreRejectedAndChangeNothing) {
+  NmpcController ctrl;
+  const Eigen::Vector3d lo(0, 0, 1), hi(100, 40, 12);
+  ASSERT_TRUE(ctrl.set_position_bounds(lo, hi, 50.0).ok());
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  using Bounds = std::tuple<Eigen::Vector3d, Eigen::Vector3d, double>;
+  for (const auto& [l, h, rho] : {Bounds{Eigen::Vector3d(0, nan, 1), hi, 50.0},
+                                  Bounds{lo, Eigen::Vector3d(100, 40, nan), 50.0},
+                                  Bounds{Eigen::Vector3d(0, 0, 13), hi, 50.0},  // lo > hi in z
+                                  Bounds{lo, hi, -1.0}, Bounds{lo, hi, inf}, Bounds{lo, hi, nan}}) {
+    const flytrap::Result r = ctrl.set_position_bounds(l, h, rho);
+    EXPECT_EQ(r.status, Status::InvalidInput) << l.transpose() << " / " << h.transpose() << " / " << rho;
+    EXPECT_NE(r.message.view().find("position bounds"), std::string_view::npos);
+  }
+  EXPECT_EQ(ctrl.ocp().soft_lower.head<3>(), lo);
+  EXPECT_EQ(ctrl.ocp().soft_upper.head<3>(), hi);
+  EXPECT_EQ(ctrl.ocp().soft_weight.head<3>(), Eigen::Vector3d::Constant(50.0));
+  // an axis without a finite bound gets no weight (the OCP rejects a weight without a bound)
+  ASSERT_TRUE(ctrl.set_position_bounds(Eigen::Vector3d(-inf, 0, -inf), Eigen::Vector3d(inf, inf, 12), 50.0).ok());
+  EXPECT_EQ(ctrl.ocp().soft_weight.head<3>(), Eigen::Vector3d(0, 50, 50));
+  EXPECT_TRUE(ctrl.ocp().validate().ok());
+  ASSERT_TRUE(ctrl.set_position_bounds(lo, hi, 0.0).ok());  // off
+  EXPECT_FALSE(ctrl.ocp().has_soft_bounds());
 }
 
 TEST(NmpcController, BadOdometryGivesAFiniteCommandAndAStatus) {

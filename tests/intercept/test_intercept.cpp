@@ -275,3 +275,27 @@ TEST(InterceptPlanner, PlansAroundTheTargetWhenTheDirectApproachIsBlocked) {
   }
   EXPECT_GT(clearance, 0.5 * st.min_clearance);
 }
+
+TEST(InterceptCatchStrategy, BadSettingsAreNamed) {
+  EXPECT_TRUE(InterceptStrategySettings{}.validate().ok());
+  const auto named = [](const InterceptStrategySettings& st, const char* key) {
+    const flytrap::Result r = st.validate();
+    EXPECT_EQ(r.status, Status::InvalidInput) << key;
+    EXPECT_NE(r.message.view().find(key), std::string_view::npos) << r.message.c_str();
+  };
+  InterceptStrategySettings st;
+  st.rise_through = st.pass_time + 0.1;  // would rise past the attempt's end
+  named(st, "rise_through");
+  st = {};
+  st.pass_time = 0.0;
+  named(st, "pass_time");
+  st = {};
+  st.lead_time = NAN;
+  named(st, "lead_time");
+  st = {};
+  st.correction_tau = -1.0;
+  named(st, "correction_tau");
+  st = {};
+  st.sample_period = INFINITY;
+  named(st, "sample_period");
+}

@@ -15,12 +15,12 @@ using flytrap::mission::State;
 
 namespace {
 // seeds whose layouts put a catch inside the short trials (chosen once, fixed: regression runs)
-// re-chosen when the behaviour changes (last: the catch guard reset on state entry, DELIVER's
-// break-away): the first seed with a clean catch inside 120 s in
+// re-chosen when the behaviour changes (last: the NMPC's soft position bounds, twelfth
+// session): the first seed with a clean catch inside 120 s in
 // `flytrap-mission --trials 12|40 --target-speed 5|8 --wind calm --duration 120`
-// (5 m/s: 10 of seeds 1-12 catch, none collides, the first seed 1; 8 m/s: 8 of seeds 1-12,
+// (5 m/s: 9 of seeds 1-12 catch, none collides, the first seed 2; 8 m/s: 7 of seeds 1-12,
 // the first seed 1)
-constexpr std::uint64_t kSeed5 = 1;
+constexpr std::uint64_t kSeed5 = 2;
 constexpr std::uint64_t kSeed8 = 1;
 constexpr std::uint64_t kSeedBalloons = 1;
 
@@ -150,6 +150,11 @@ TEST(MissionClosedLoop, BadInputIsReportedNotCrashed) {
   r = runner->setup(scenario(1, 5.0, 30.0), ms);
   EXPECT_EQ(r.status, Status::InvalidInput);
   EXPECT_NE(r.message.view().find("rise_through"), std::string_view::npos) << r.message.c_str();
+  ms = MissionSettings{};
+  ms.nmpc_bounds_weight = NAN;
+  r = runner->setup(scenario(1, 5.0, 30.0), ms);
+  EXPECT_EQ(r.status, Status::InvalidInput);
+  EXPECT_NE(r.message.view().find("nmpc_bounds_weight"), std::string_view::npos) << r.message.c_str();
   EXPECT_FALSE(runner->step());  // never set up: no trial to run
 }
 

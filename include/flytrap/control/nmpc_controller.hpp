@@ -178,6 +178,30 @@ class NmpcController {
   }
   [[nodiscard]] WeightPreset weights() const noexcept { return preset_; }
 
+  /// Soft position bounds lo <= p <= hi (per axis; +-infinity leaves an axis or a side free) on
+  /// every predicted node (1..N), the RTI solver's exact L1 penalty of weight rho per metre of
+  /// violation (TrackingOcp::soft_lower/upper/weight): with rho above the bound's multiplier the
+  /// plan keeps to it exactly, and a vehicle already outside is brought back before the
+  /// reference is tracked. A ceiling under an obstacle then holds while the vehicle brakes, which
+  /// the reference alone does not: at the tilt limit the tracking cost trades height for speed.
+  /// rho = 0 turns them off; an axis without a finite bound is free. Between calls; no
+  /// allocation. InvalidInput (nothing changed) for a NaN bound, lo > hi on an axis, or a
+  /// negative or non-finite rho.
+  Result set_position_bounds(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double rho) noexcept {
+    const bool ok =
+        !lo.hasNaN() && !hi.hasNaN() && (lo.array() <= hi.array()).all() && rho >= 0.0 && std::isfinite(rho);
+    if (!ok)
+      return Result::error(Status::InvalidInput,
+                           "position bounds [%g %g %g] .. [%g %g %g] with weight %g: need lo <= hi and a finite weight >= 0",
+                           lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z(), rho);
+    for (int i = 0; i < 3; ++i) {  // an axis with no finite bound gets no weight (the OCP's rule)
+      ocp_.soft_lower(i) = lo(i);
+      ocp_.soft_upper(i) = hi(i);
+      ocp_.soft_weight(i) = std::isfinite(lo(i)) || std::isfinite(hi(i)) ? rho : 0.0;
+    }
+    return Result::success();
+  }
+
   /// Observer on or off (off: the OCP gets the nominal parameters). The observer keeps
   /// estimating while off, so switching it on takes effect at once.
   void set_observer_enabled(bool on) noexcept { settings_.use_observer = on; }

@@ -28,6 +28,7 @@
 #include <cmath>
 
 #include "flytrap/core/time.hpp"
+#include "flytrap/core/validate.hpp"
 #include "flytrap/estimation/path_learning.hpp"
 #include "flytrap/mission/guidance.hpp"
 #include "flytrap/mission/predictive_intercept.hpp"
@@ -58,6 +59,27 @@ struct InterceptStrategySettings {
   /// the cage along its motion at the closest pass (21 attempts, seeds 1-10), from the
   /// vehicle's tracking lag (~0.17 m) and the prediction's phase lag; calibrated, not derived [s]
   double lead_time = 0.06;
+
+  /// Its own fields (the planner's and learner's settings have their own validate(), called
+  /// once the scenario's geometry is filled in): positive periods and time constants, and the
+  /// attempt's timing: pass_time in (0, 2] s, rise_through in [0, pass_time], |lead_time| <= 0.5 s.
+  [[nodiscard]] Result validate() const {
+    if (Result r = first_error({check_positive(sample_period, "mission.intercept.sample_period"),
+                                check_positive(fit_period, "mission.intercept.fit_period"),
+                                check_positive(max_track_sigma, "mission.intercept.max_track_sigma"),
+                                check_non_negative(feasibility_period, "mission.intercept.feasibility_period"),
+                                check_in_range(pass_time, 1e-3, 2.0, "mission.intercept.pass_time"),
+                                check_in_range(rise_through, 0.0, pass_time, "mission.intercept.rise_through"),
+                                check_positive(max_no_plan, "mission.intercept.max_no_plan"),
+                                check_positive(correction_tau, "mission.intercept.correction_tau"),
+                                check_non_negative(correction_max, "mission.intercept.correction_max"),
+                                check_positive(correction_fresh, "mission.intercept.correction_fresh"),
+                                check_positive(stiffness, "mission.intercept.stiffness"),
+                                check_in_range(lead_time, -0.5, 0.5, "mission.intercept.lead_time")});
+        !r)
+      return r;
+    return Result::success();
+  }
 };
 
 class InterceptCatchStrategy final : public CatchStrategy {
@@ -130,7 +152,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
       const double past = -to_go;
       const bool rising = past < s_.rise_through;
       const double rise = std::min(past, s_.rise_through) * s_.planner.rise_speed;
-      const double drop = std::min(1.0, (past - std::min(past, s_.rise_through)) * 2.0);
+      const double drop = std::min(1.0, 2.0 * std::max(0.0, past - s_.rise_through));  // 2 m/s, at most 1 m
       pos += p.ball_velocity * past + (rise - drop) * Eigen::Vector3d::UnitZ();
       vel = p.ball_velocity + (rising ? s_.planner.rise_speed : 0.0) * Eigen::Vector3d::UnitZ();
       acc.setZero();

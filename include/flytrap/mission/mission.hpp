@@ -71,6 +71,12 @@ struct MissionSettings {
   double target_keepout_memory = 2.0; ///< [s]
   /// during a catch the CoM stays (hull_height + body_height) / 2 + this under the target [m]
   double target_keepout_catch_margin = 0.35;
+  /// Soft position bounds of the NMPC (NmpcController::set_position_bounds), an exact L1
+  /// penalty of this weight per metre (0 = off): the CoM under the goal box's top (the target
+  /// keep-out's ceiling, or the geofence's) and nmpc_geofence_margin inside the geofence
+  /// horizontally. The reference alone does not hold them while the vehicle brakes.
+  double nmpc_bounds_weight = 300.0;
+  double nmpc_geofence_margin = 0.5;  ///< [m] (the reference keeps geofence_margin)
   GuidanceSettings guidance;
   SearchSettings search;
   EventSettings events;
@@ -112,12 +118,14 @@ struct MissionSettings {
       return Result::error(Status::InvalidInput,
                            "mission.guidance: break_away_time (%g s) and break_away_drop (%g m) must be in [0, 10]",
                            guidance.break_away_time, guidance.break_away_drop);
-    if (!(intercept.pass_time > 0 && intercept.pass_time <= 2 && intercept.rise_through >= 0 &&
-          intercept.rise_through <= intercept.pass_time))
-      return Result::error(Status::InvalidInput,
-                           "mission.intercept: pass_time (%g s) must be in (0, 2] and rise_through (%g s) in [0, pass_time]",
-                           intercept.pass_time, intercept.rise_through);
+    if (Result r = intercept.validate(); !r) return r;
     if (!(max_wall_s > 0)) return Result::error(Status::InvalidInput, "mission.max_wall_s must be > 0");
+    if (!(nmpc_bounds_weight >= 0 && std::isfinite(nmpc_bounds_weight)))
+      return Result::error(Status::InvalidInput, "mission.nmpc_bounds_weight = %g must be finite and >= 0",
+                           nmpc_bounds_weight);
+    if (!(nmpc_geofence_margin >= 0 && nmpc_geofence_margin <= geofence_margin))
+      return Result::error(Status::InvalidInput, "mission.nmpc_geofence_margin = %g must be in [0, geofence_margin = %g]",
+                           nmpc_geofence_margin, geofence_margin);
     if (!(target_keepout >= 0 && target_keepout_below >= 0 && target_keepout_memory >= 0))
       return Result::error(Status::InvalidInput,
                            "mission: target_keepout, target_keepout_below and target_keepout_memory must be >= 0");
@@ -816,7 +824,10 @@ class MissionRunner {
     // keep-out of the target's body: near it (horizontally), stay well below it; also with the
     // ball caught: the catch leaves the vehicle under the target, rising into the ball (without
     // it, 15 of 75 catches at 5 m/s calm hit the target in the first second of DELIVER)
-    const double top = keepout_.ceiling(t, in.target, own_p_, g.box_min.z(), s == State::CATCH_BALL ? &in.ball : nullptr);
+    // (never within 1 m of min_altitude, also in LAND, whose box reaches the ground: a wrong
+    // target estimate low over the field once pushed the vehicle onto the ground there)
+    const double top = keepout_.ceiling(t, in.target, own_p_, std::max(g.box_min.z(), ms_.guidance.min_altitude),
+                                        s == State::CATCH_BALL ? &in.ball : nullptr);
     g.box_max.z() = std::min(g.box_max.z(), top);
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;
@@ -833,6 +844,12 @@ class MissionRunner {
     if (ms_.controller == ControllerKind::Nmpc) {
       nmpc_->set_weights(goal_.control == ControlProfile::Aggressive ? nmpc::WeightPreset::Aggressive
                                                                      : nmpc::WeightPreset::Gentle);
+      // soft bounds: under the goal box's top (keep-out ceiling or geofence), inside the
+      // geofence horizontally (validated weight and margin, finite box: this cannot fail)
+      const double gm = sc_.arena.geofence_margin + ms_.nmpc_geofence_margin;
+      (void)nmpc_->set_position_bounds(Eigen::Vector3d(gm, gm, -INFINITY),
+                                       Eigen::Vector3d(sc_.arena.size.x() - gm, sc_.arena.size.y() - gm, goal_.box_max.z()),
+                                       ms_.nmpc_bounds_weight);
       nmpc::Odometry z;
       z.t = t;
       z.p = own_p_;
