@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <limits>
 #include <random>
 
 #include "flytrap/control/detail/fast_step.hpp"
@@ -285,6 +286,21 @@ TEST(TrackingOcp, ValidateRejectsBadDescriptions) {
     TrackingOcp o = ocp;
     o.set_soft_altitude_band(5.0, 1.0, 100.0);
     EXPECT_EQ(o.validate().status, flytrap::Status::InvalidInput);
+  }
+  {  // a weight on a component without a finite bound is rejected ...
+    TrackingOcp o = ocp;
+    o.soft_upper(0) = 3.0;
+    o.soft_weight.head<2>().setConstant(50.0);
+    EXPECT_EQ(o.validate().status, flytrap::Status::InvalidInput);
+  }
+  {  // ... and the box helper puts none there: only x (upper) and z (band) are penalized
+    const double inf = std::numeric_limits<double>::infinity();
+    TrackingOcp o = ocp;
+    o.set_soft_position_box(Eigen::Vector3d(-inf, -inf, 0.5), Eigen::Vector3d(3.0, inf, 9.0), 50.0);
+    EXPECT_TRUE(o.validate());
+    EXPECT_EQ(o.soft_weight(0), 50.0);
+    EXPECT_EQ(o.soft_weight(1), 0.0);
+    EXPECT_EQ(o.soft_weight(2), 50.0);
   }
 }
 

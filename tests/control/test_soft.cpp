@@ -54,7 +54,6 @@ TEST(RtiSoftBounds, QpEqualsDenseKktWithKinksAndOutsideRegimes) {
     set_step_reference(ocp, Eigen::Vector3d(6.0, 2.0, -2.0));
     const double rho = trial < 4 ? 1e4 : 4.0;  // kinks (large rho) or outside regimes (small)
     ocp.set_soft_position_box(Eigen::Vector3d(-kInf, -kInf, -kInf), Eigen::Vector3d(3.0, kInf, kInf), rho);
-    ocp.soft_weight(1) = 0.0;
     ocp.set_soft_altitude_band(-0.8, 0.8, rho);
     ASSERT_TRUE(ocp.validate());
     RtiSolver solver(ocp);

@@ -155,6 +155,21 @@ TEST(MissionClosedLoop, BadInputIsReportedNotCrashed) {
   r = runner->setup(scenario(1, 5.0, 30.0), ms);
   EXPECT_EQ(r.status, Status::InvalidInput);
   EXPECT_NE(r.message.view().find("nmpc_bounds_weight"), std::string_view::npos) << r.message.c_str();
+  ms = MissionSettings{};
+  ms.nmpc_geofence_margin = ms.geofence_margin + 0.1;  // the NMPC's bound inside the reference's
+  r = runner->setup(scenario(1, 5.0, 30.0), ms);
+  EXPECT_EQ(r.status, Status::InvalidInput);
+  EXPECT_NE(r.message.view().find("nmpc_geofence_margin"), std::string_view::npos) << r.message.c_str();
+  ms = MissionSettings{};
+  ms.target_keepout_sink = -1.0;
+  r = runner->setup(scenario(1, 5.0, 30.0), ms);
+  EXPECT_EQ(r.status, Status::InvalidInput);
+  EXPECT_NE(r.message.view().find("target_keepout_sink"), std::string_view::npos) << r.message.c_str();
+  ms = MissionSettings{};
+  ms.target_keepout_max_climb = NAN;
+  r = runner->setup(scenario(1, 5.0, 30.0), ms);
+  EXPECT_EQ(r.status, Status::InvalidInput);
+  EXPECT_NE(r.message.view().find("target_keepout_max_climb"), std::string_view::npos) << r.message.c_str();
   EXPECT_FALSE(runner->step());  // never set up: no trial to run
 }
 
@@ -169,6 +184,9 @@ TEST(MissionClosedLoop, KeepOutIsSetUpFromTheScenario) {
   sc.target.body_height = 0.3;
   MissionSettings ms;
   ms.target_keepout_catch_margin = 0.4;
+  ms.target_keepout_max_climb = 0.5;
+  ms.target_keepout_sink = 0.7;
+  ms.guidance.min_altitude = 2.0;
   ASSERT_TRUE(runner->setup(sc, ms).ok());
   const auto& k = runner->keepout().settings();
   EXPECT_DOUBLE_EQ(k.gripper_height, 0.22);
@@ -176,6 +194,9 @@ TEST(MissionClosedLoop, KeepOutIsSetUpFromTheScenario) {
   EXPECT_DOUBLE_EQ(k.radius,
                    sc.interceptor.hull_radius + sc.target.body_radius + ms.target_keepout + 1.0);
   EXPECT_DOUBLE_EQ(k.below, ms.target_keepout_below);
+  EXPECT_DOUBLE_EQ(k.max_unseen_climb, 0.5);
+  EXPECT_DOUBLE_EQ(k.unseen_sink, 0.7);
+  EXPECT_DOUBLE_EQ(k.min_altitude, 2.0);
 }
 
 TEST(MissionClosedLoop, ATrialWithoutProgressIsEndedAndReported) {

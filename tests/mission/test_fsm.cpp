@@ -444,6 +444,53 @@ TEST(KeepOutTest, MovesWithTheLastReliableVerticalVelocityAndIgnoresABogusLowTar
   te.position_sigma = 0.3;
   te.position.z() = 3.5;
   EXPECT_EQ(k.ceiling(5.0, te, under, 2.0), TargetKeepOut::kNone);
+  // ... also where the goal box reaches the ground (LAND): the floor is never under min_altitude
+  te.position.z() = 3.7;
+  TargetKeepOut landing({.radius = 3.85, .below = 1.3, .memory = 2.0, .min_altitude = 1.5});
+  EXPECT_EQ(landing.ceiling(0.0, te, Eigen::Vector3d(50, 20, 2), -1.0), TargetKeepOut::kNone);
+  te.position.z() = 3.9;  // 2.6 m ceiling: more than 1 m above min_altitude, kept
+  EXPECT_DOUBLE_EQ(landing.ceiling(0.0, te, Eigen::Vector3d(50, 20, 2), -1.0), 3.9 - 1.3);
+}
+
+namespace {
+// A reliable (sigma 0.3 m) estimate of a target over (50, 20) at height z climbing at vz.
+TrackEstimate reliable_target(double z, double vz) {
+  TrackEstimate te;
+  te.valid = true;
+  te.position = {50, 20, z};
+  te.velocity = {0, 0, vz};
+  te.position_sigma = 0.3;
+  return te;
+}
+}  // namespace
+
+TEST(KeepOutTest, TheRememberedHeightNeedNotRiseAndMaySinkWhileTheTargetIsUnreliable) {
+  // Seed 251 at 8 m/s: a track 1 m too high, climbing when it was lost, lifted the remembered
+  // ceiling at 2.7 m/s into the target. With max_unseen_climb = 0 neither climb nor drift lifts it.
+  const Eigen::Vector3d under(50, 20, 9);
+  {
+    TargetKeepOut k({.radius = 3.85, .below = 1.3, .memory = 2.0, .max_unseen_climb = 0.0});
+    TrackEstimate te = reliable_target(12, 2.7);
+    EXPECT_DOUBLE_EQ(k.ceiling(0.0, te, under, 2.0), 12 - 1.3);
+    te.position_sigma = 1.2;
+    te.position.z() = 13.5;
+    EXPECT_DOUBLE_EQ(k.ceiling(1.0, te, under, 2.0), 12 - 1.3);
+    EXPECT_DOUBLE_EQ(k.ceiling(1.5, TrackEstimate{}, under, 2.0), 12 - 1.3);
+  }
+  TargetKeepOut k({.radius = 3.85, .below = 1.3, .memory = 4.0, .max_unseen_climb = 0.0, .unseen_sink = 1.5});
+  TrackEstimate te = reliable_target(12, 0.5);
+  EXPECT_DOUBLE_EQ(k.ceiling(0.0, te, under, 2.0), 12 - 1.3);
+  te.position_sigma = 2.0;  // coasting, drifted up
+  te.position.z() = 12.8;
+  EXPECT_NEAR(k.ceiling(1.0, te, under, 2.0), 12 - 1.5 - 1.3, 1e-12);
+  te.velocity.z() = -1.0;  // a descent seen well adds to the sink
+  te.position_sigma = 0.3;
+  te.position.z() = 12.0;
+  EXPECT_DOUBLE_EQ(k.ceiling(2.0, te, under, 2.0), 12 - 1.3);
+  EXPECT_NEAR(k.ceiling(3.0, TrackEstimate{}, under, 2.0), 12 - 2.5 - 1.3, 1e-12);
+  // once the sunk ceiling would press the vehicle within 1 m of the floor the target is ignored
+  EXPECT_NEAR(k.ceiling(5.0, TrackEstimate{}, under, 2.0), 12 - 7.5 - 1.3, 1e-12);
+  EXPECT_EQ(k.ceiling(5.5, TrackEstimate{}, under, 2.0), TargetKeepOut::kNone);
 }
 
 TEST(KeepOutTest, LetsTheCageReachAWindSwungBallDuringACatchButNotTheTarget) {

@@ -194,11 +194,7 @@ class NmpcController {
       return Result::error(Status::InvalidInput,
                            "position bounds [%g %g %g] .. [%g %g %g] with weight %g: need lo <= hi and a finite weight >= 0",
                            lo.x(), lo.y(), lo.z(), hi.x(), hi.y(), hi.z(), rho);
-    for (int i = 0; i < 3; ++i) {  // an axis with no finite bound gets no weight (the OCP's rule)
-      ocp_.soft_lower(i) = lo(i);
-      ocp_.soft_upper(i) = hi(i);
-      ocp_.soft_weight(i) = std::isfinite(lo(i)) || std::isfinite(hi(i)) ? rho : 0.0;
-    }
+    ocp_.set_soft_position_box(lo, hi, rho);  // an axis with no finite bound gets no weight
     return Result::success();
   }
 

@@ -170,11 +170,12 @@ class TrackingOcp {
     u_max(0) = u_max(1) = tilt;
   }
 
-  /// Soft arena box on the position (L1 weight rho per metre of violation).
+  /// Soft arena box on the position (L1 weight rho per metre of violation). An axis with
+  /// no finite bound gets no weight (validate() rejects a weight on an unbounded component).
   void set_soft_position_box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, double rho) {
     soft_lower.head<3>() = lo;
     soft_upper.head<3>() = hi;
-    soft_weight.head<3>().setConstant(rho);
+    for (int i = 0; i < 3; ++i) soft_weight(i) = std::isfinite(lo(i)) || std::isfinite(hi(i)) ? rho : 0.0;
   }
   /// Soft altitude band z_min <= p_z <= z_max (overrides the z component of the box).
   void set_soft_altitude_band(double z_min, double z_max, double rho) {

@@ -26,6 +26,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <string_view>
 
 #include "flytrap/mission/fsm.hpp"
@@ -80,9 +81,11 @@ struct Goal {
 /// (meters in a second or two, upward in every collision examined) while its horizontal position
 /// stays usable. For `memory` seconds the keep-out then takes the coasting estimate's horizontal
 /// position (or, once the track is dropped, the last reliable one moved on at its velocity) at no
-/// more than the last reliable height moved on at the last reliable vertical velocity, and the
-/// radius grows with the age (the target may be turning). A target whose keep-out would press
-/// the vehicle to within 1 m of the floor is ignored: a bogus low estimate must not push it down.
+/// more than the last reliable height moved on at the last reliable vertical velocity (upwards
+/// at most `max_unseen_climb`) and lowered by `unseen_sink` per second; the radius grows with
+/// the age (the target may be turning). A target whose keep-out would press the vehicle to within
+/// 1 m of the floor (never taken under `min_altitude`) is ignored: a bogus low estimate must not
+/// push it down.
 class TargetKeepOut {
  public:
   struct Settings {
@@ -97,6 +100,16 @@ class TargetKeepOut {
     /// at (hull_height + body_height) / 2, plus a margin) [m]
     double catch_below = 0.725;
     double gripper_height = 0.35;  ///< the cage centre above the CoM [m]
+    /// The remembered height of an unreliable target rises at most this fast [m/s] and falls
+    /// unseen_sink [m/s] faster than last seen. Safer settings cost catches: 0 and 0 (a track
+    /// drifting up when lost no longer lifts the ceiling) and 0 and 1.5 took the collisions of
+    /// 300 + 300 trials at 8 m/s in light wind from 2 to 1 and 0, and the catches from 330 to
+    /// 301 and 296 (docs/results.md, thirteenth session).
+    double max_unseen_climb = std::numeric_limits<double>::infinity();
+    double unseen_sink = 0.0;
+    /// the floor passed to ceiling() is taken no lower than this (a LAND box reaches the ground;
+    /// a wrong estimate low over the field once pushed the vehicle onto it) [m]
+    double min_altitude = 1.5;
   };
   TargetKeepOut() = default;
   explicit TargetKeepOut(const Settings& s) : s_(s) {}
@@ -119,11 +132,11 @@ class TargetKeepOut {
       const double age = t - t_;
       if (!set_ || age > s_.memory) return kNone;
       target_ = te.valid ? te.position : Eigen::Vector3d(reliable_ + velocity_ * age);
-      target_.z() = std::min(target_.z(), reliable_.z() + velocity_.z() * age);
+      target_.z() = std::min(target_.z(), reliable_.z() + (std::min(velocity_.z(), s_.max_unseen_climb) - s_.unseen_sink) * age);
     }
     const double age = t - t_, radius = s_.radius + 0.5 * s_.spread * age * age;
     const double top = target_.z() - s_.below;
-    if (top <= floor + 1.0 || (target_ - own).head<2>().norm() >= radius) return kNone;
+    if (top <= std::max(floor, s_.min_altitude) + 1.0 || (target_ - own).head<2>().norm() >= radius) return kNone;
     if (catch_ball == nullptr || !catch_ball->valid) return top;
     return std::max(top, std::min(catch_ball->position.z() - s_.gripper_height + s_.catch_rise,
                                   target_.z() - s_.catch_below));

@@ -21,6 +21,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -69,6 +70,10 @@ struct MissionSettings {
   double target_keepout = 1.0;        ///< horizontal margin around the target's body [m]
   double target_keepout_below = 1.3;  ///< [m]
   double target_keepout_memory = 2.0; ///< [s]
+  /// the remembered height of an unreliable target rises at most this fast and falls this much
+  /// faster than last seen (TargetKeepOut::Settings::max_unseen_climb, unseen_sink) [m/s]
+  double target_keepout_max_climb = std::numeric_limits<double>::infinity();
+  double target_keepout_sink = 0.0;
   /// during a catch the CoM stays (hull_height + body_height) / 2 + this under the target [m]
   double target_keepout_catch_margin = 0.35;
   /// Soft position bounds of the NMPC (NmpcController::set_position_bounds), an exact L1
@@ -126,9 +131,11 @@ struct MissionSettings {
     if (!(nmpc_geofence_margin >= 0 && nmpc_geofence_margin <= geofence_margin))
       return Result::error(Status::InvalidInput, "mission.nmpc_geofence_margin = %g must be in [0, geofence_margin = %g]",
                            nmpc_geofence_margin, geofence_margin);
-    if (!(target_keepout >= 0 && target_keepout_below >= 0 && target_keepout_memory >= 0))
+    if (!(target_keepout >= 0 && target_keepout_below >= 0 && target_keepout_memory >= 0 &&
+          target_keepout_max_climb >= 0 && target_keepout_sink >= 0 && std::isfinite(target_keepout_sink)))
       return Result::error(Status::InvalidInput,
-                           "mission: target_keepout, target_keepout_below and target_keepout_memory must be >= 0");
+                           "mission: target_keepout, target_keepout_below, target_keepout_memory, "
+                           "target_keepout_max_climb and target_keepout_sink (finite) must be >= 0");
     return Result::success();
   }
 };
@@ -302,7 +309,10 @@ class MissionRunner {
                               .below = ms.target_keepout_below,
                               .memory = ms.target_keepout_memory,
                               .catch_below = 0.5 * (sc.interceptor.hull_height + sc.target.body_height) + ms.target_keepout_catch_margin,
-                              .gripper_height = ms_.guidance.gripper_height});
+                              .gripper_height = ms_.guidance.gripper_height,
+                              .max_unseen_climb = ms.target_keepout_max_climb,
+                              .unseen_sink = ms.target_keepout_sink,
+                              .min_altitude = ms.guidance.min_altitude});
     ball_ = detail::TrackFilter(ms.ball_filter);
     detail::PendulumBallFilterSettings ps = ms.ball_pendulum;
     ps.tether_length = sc.ball.tether_length;
@@ -824,10 +834,8 @@ class MissionRunner {
     // keep-out of the target's body: near it (horizontally), stay well below it; also with the
     // ball caught: the catch leaves the vehicle under the target, rising into the ball (without
     // it, 15 of 75 catches at 5 m/s calm hit the target in the first second of DELIVER)
-    // (never within 1 m of min_altitude, also in LAND, whose box reaches the ground: a wrong
-    // target estimate low over the field once pushed the vehicle onto the ground there)
-    const double top = keepout_.ceiling(t, in.target, own_p_, std::max(g.box_min.z(), ms_.guidance.min_altitude),
-                                        s == State::CATCH_BALL ? &in.ball : nullptr);
+    // (never within 1 m of min_altitude, also in LAND: TargetKeepOut::Settings::min_altitude)
+    const double top = keepout_.ceiling(t, in.target, own_p_, g.box_min.z(), s == State::CATCH_BALL ? &in.ball : nullptr);
     g.box_max.z() = std::min(g.box_max.z(), top);
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
     goal_ = g;
