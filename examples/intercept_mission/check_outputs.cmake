@@ -29,7 +29,7 @@ foreach(k trials caught trial_success_rate attempts attempt_success_rate median_
           trial_success_ci95 attempt_success_ci95 strategy missed_attempts median_miss_distance_m
           median_capture_relative_speed_mps missed_attempts_by_closest_m missed_attempts_by_end
           miss_median_abs_along_cross_vertical_m miss_median_abs_estimate_error_along_cross_vertical_m
-          miss_median_abs_plan_error_along_cross_vertical_m target_speed_mps wind duration_s)
+          miss_median_abs_plan_error_along_cross_vertical_m target_speed_mps wind duration_s settings)
   json_get(v "${j}" ${k})
 endforeach()
 
@@ -124,3 +124,24 @@ foreach(f top_view.png side_view.png ball_distance.png speed.png solve_times.png
   endif()
 endforeach()
 message(STATUS "check_outputs: campaign JSON (${trials} trials, ${caught} caught, ${attempts} attempts) and --out files as documented")
+
+# ---- mission settings: --print-settings, --set and its errors ----------------------------------
+execute_process(COMMAND "${APP}" --print-settings --set intercept.lead_time=0.09 --set target_keepout_max_climb=0
+                OUTPUT_VARIABLE j RESULT_VARIABLE rc ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  fail("--print-settings exited with ${rc}: ${err}")
+endif()
+json_get(lead "${j}" intercept lead_time)
+json_get(climb "${j}" target_keepout_max_climb)
+json_get(capacity "${j}" intercept learner capacity)
+if(NOT lead EQUAL 0.09 OR NOT climb EQUAL 0 OR NOT capacity EQUAL 4096)
+  fail("--set did not reach --print-settings: lead_time ${lead}, max_climb ${climb}, capacity ${capacity}")
+endif()
+execute_process(COMMAND "${APP}" --set intercept.lead_tim=0.09 RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_QUIET)
+if(NOT rc EQUAL 2 OR NOT err MATCHES "mission\\.intercept\\.lead_tim: unknown key")
+  fail("--set with an unknown key: exit ${rc}, '${err}' (want 2 and the key named)")
+endif()
+execute_process(COMMAND "${APP}" --set events.ball_k=9 RESULT_VARIABLE rc ERROR_VARIABLE err OUTPUT_QUIET)
+if(NOT rc EQUAL 2 OR NOT err MATCHES "mission\\.events\\.ball_k")
+  fail("--set with an out-of-range value: exit ${rc}, '${err}' (want 2 and the key named)")
+endif()

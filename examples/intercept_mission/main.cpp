@@ -5,6 +5,7 @@
 //   flytrap-mission                                  # default scenario, seed 1, summary
 //   flytrap-mission --seed 7 --target-speed 8 --wind light --out run7
 //   flytrap-mission --trials 100 --jobs 2 --target-speed 8 --wind light --json
+//   flytrap-mission --trials 300 --jobs 2 --set target_keepout_max_climb=0 --set intercept.lead_time=0.09 --json
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -22,6 +23,7 @@
 #include <vector>
 
 #include "flytrap/mission/mission.hpp"
+#include "flytrap/mission/settings_json.hpp"
 #include "flytrap/sim/scenario_json.hpp"
 
 using namespace flytrap;
@@ -49,6 +51,9 @@ struct Options {
   std::string strategy = "chase";
   std::string ball_model = "point";
   bool end_at_catch = false;
+  std::string settings;                                  ///< --settings FILE
+  std::vector<std::pair<std::string, std::string>> sets;  ///< --set KEY=VALUE, in order
+  bool print_settings = false;
 };
 
 void usage(FILE* f) {
@@ -57,7 +62,8 @@ void usage(FILE* f) {
                "                       [--wind calm|light|moderate] [--duration S] [--task ball|balloons|both]\n"
                "                       [--trials N --jobs J] [--out DIR] [--json] [--controller nmpc|pid]\n"
                "                       [--max-wall S] [--quiet] [--strategy chase|intercept] [--end-at-catch]\n"
-               "                       [--ball-model point|pendulum]\n"
+               "                       [--ball-model point|pendulum] [--settings FILE] [--set KEY=VALUE]...\n"
+               "                       [--print-settings]\n"
                "  --scenario FILE   scenario JSON (default: built-in defaults = examples/scenarios/default.json)\n"
                "  --seed N          seed of the (first) trial (default 1 or the scenario's)\n"
                "  --target-speed V  target speed for the whole trial [m/s] (default: the scenario's 8 then 5)\n"
@@ -73,7 +79,11 @@ void usage(FILE* f) {
                "  --max-wall S      end a trial that uses more wall time than this (default 120)\n"
                "  --strategy S      chase (default, the paper's) | intercept (predictive, on the learned figure eight)\n"
                "  --ball-model M    ball estimate: point (default, constant acceleration) | pendulum (swings under the target)\n"
-               "  --end-at-catch    end each trial at the catch (no delivery and landing; for campaigns)\n");
+               "  --end-at-catch    end each trial at the catch (no delivery and landing; for campaigns)\n"
+               "  --settings FILE   mission settings JSON (the flight software's tuning; keys as --print-settings)\n"
+               "  --set KEY=VALUE   one mission setting, after --settings (repeatable), e.g.\n"
+               "                    --set intercept.lead_time=0.09 --set target_keepout_max_climb=inf\n"
+               "  --print-settings  print every mission setting with its value (JSON) and exit\n");
 }
 
 bool parse(int argc, char** argv, Options& o, std::string& err) {
@@ -171,6 +181,22 @@ bool parse(int argc, char** argv, Options& o, std::string& err) {
         err = "--strategy: '" + o.strategy + "' is not chase or intercept";
         return false;
       }
+    } else if (a == "--settings") {
+      const char* v = need("--settings");
+      if (!v) return false;
+      o.settings = v;
+    } else if (a == "--set") {
+      const char* v = need("--set");
+      if (!v) return false;
+      const std::string kv = v;
+      const std::size_t eq = kv.find('=');
+      if (eq == std::string::npos || eq == 0 || eq + 1 == kv.size()) {
+        err = "--set: '" + kv + "' is not KEY=VALUE (e.g. intercept.lead_time=0.09)";
+        return false;
+      }
+      o.sets.emplace_back(kv.substr(0, eq), kv.substr(eq + 1));
+    } else if (a == "--print-settings") {
+      o.print_settings = true;
     } else if (a == "--end-at-catch") {
       o.end_at_catch = true;
     } else if (a == "--max-wall") {
@@ -479,6 +505,25 @@ int main(int argc, char** argv) {
   ms.strategy = o.strategy == "intercept" ? mission::InterceptStrategy::Intercept : mission::InterceptStrategy::Chase;
   ms.ball_model = o.ball_model == "point" ? mission::BallModel::ConstantAcceleration : mission::BallModel::Pendulum;
   ms.end_at_catch = o.end_at_catch;
+  // the tuning: a settings file, then each --set in order (the flags above own the mode switches)
+  nlohmann::json settings_set = nlohmann::json::object();  // what the command line changed, echoed in --json
+  if (!o.settings.empty()) {
+    Result r = flytrap::detail::read_json_file(o.settings, "settings file", settings_set);
+    if (r) r = mission::load_mission_settings(settings_set, ms);
+    if (!r) {
+      std::fprintf(stderr, "flytrap-mission: %s\n", r.message.c_str());
+      return 2;
+    }
+  }
+  for (const auto& [key, value] : o.sets)
+    if (Result r = mission::set_mission_setting(key, value, ms, &settings_set); !r) {
+      std::fprintf(stderr, "flytrap-mission: --set %s=%s: %s\n", key.c_str(), value.c_str(), r.message.c_str());
+      return 2;
+    }
+  if (o.print_settings) {
+    std::printf("%s\n", mission::mission_settings_to_json(ms).dump(2).c_str());
+    return 0;
+  }
   if (sc.duration <= ms.landing_reserve)
     std::fprintf(stderr,
                  "flytrap-mission: warning: a %g s trial leaves no time for the task: the last %g s "
@@ -517,6 +562,7 @@ int main(int argc, char** argv) {
       j["geofence_violations"] = r.geofence_violations;
       j["balloons_popped"] = r.balloons_popped;
       j["realtime_factor"] = r.realtime_factor;
+      j["settings"] = settings_set;
       j["per_trial"] = nlohmann::json::array({trial_json(r)});
       std::printf("%s\n", j.dump(2).c_str());
     } else {
@@ -665,6 +711,7 @@ int main(int argc, char** argv) {
     j["target_speed_mps"] = sc.target.speed_fast;
     j["wind"] = sim::to_string(sc.wind.preset);
     j["duration_s"] = sc.duration;
+    j["settings"] = settings_set;
     nlohmann::json per = nlohmann::json::array();
     for (const auto& r : results) per.push_back(trial_json(r));
     j["per_trial"] = per;

@@ -286,6 +286,25 @@ TEST(TrackFilter, EstimateCarriesTheFullCovariance) {
   EXPECT_GT(at_once.position_sigma * at_once.position_sigma, s0 * s0 + 4.0 * 0.03125 / 20.0);
 }
 
+// The height's own sigma: measurements ten times worse in z than across give a vertical_sigma
+// that is the largest axis (so position_sigma) and well above the horizontal ones; with the
+// noise in x instead the height stays the best-known axis.
+TEST(TrackFilter, VerticalSigmaIsTheHeightsAlone) {
+  auto track = [](const Eigen::Vector3d& sigma) {
+    TrackFilter f(mission::detail::TrackFilterSettings{.jerk_density = 4.0});
+    const Eigen::Matrix3d R = sigma.cwiseAbs2().asDiagonal();
+    for (int k = 0; k < 40; ++k) EXPECT_TRUE(f.update(0.05 * k, Eigen::Vector3d(8.0 * 0.05 * k, 0, 10), R));
+    return f.estimate(f.last_update() + 0.1);
+  };
+  const TrackEstimate up = track({0.05, 0.05, 0.5});
+  ASSERT_TRUE(up.valid);
+  EXPECT_DOUBLE_EQ(up.vertical_sigma, up.position_sigma);
+  EXPECT_GT(up.vertical_sigma, 0.1);
+  const TrackEstimate along = track({0.5, 0.05, 0.05});
+  EXPECT_LT(along.vertical_sigma, 0.5 * along.position_sigma);
+  EXPECT_NEAR(along.vertical_sigma, track({0.05, 0.05, 0.05}).vertical_sigma, 1e-9);  // axes decoupled
+}
+
 // The coasting covariance is honest when the measurements' is: the target filter as the mission
 // sets it up (white jerk q = 4) tracks the carrier through the straight and the 15 m turn
 // (4.3 m/s^2) from box-ranged detections at 20 Hz whose covariance is their true one, then loses

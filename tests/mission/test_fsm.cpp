@@ -12,6 +12,8 @@
 #include "flytrap/sim/scenario.hpp"
 
 using namespace flytrap::mission;
+using flytrap::Result;
+using flytrap::Status;
 
 TEST(KOfN, ThreeOfFiveRisesOnceOnTheThirdHit) {
   KOfNCounter c(3, 5);
@@ -491,6 +493,48 @@ TEST(KeepOutTest, TheRememberedHeightNeedNotRiseAndMaySinkWhileTheTargetIsUnreli
   // once the sunk ceiling would press the vehicle within 1 m of the floor the target is ignored
   EXPECT_NEAR(k.ceiling(5.0, TrackEstimate{}, under, 2.0), 12 - 7.5 - 1.3, 1e-12);
   EXPECT_EQ(k.ceiling(5.5, TrackEstimate{}, under, 2.0), TargetKeepOut::kNone);
+}
+
+// Seeds 35, 97 and 51 at 6 m/s: under the target the track's height ran 0.5-1.5 m high while its
+// sigma (all axes) stayed under 1 m; the ceiling followed it up. With trust_vertical_sigma an
+// estimate whose height is that uncertain is not remembered: the ceiling stays with the last
+// well-measured height until the memory runs out, and a well-measured height is taken again.
+TEST(KeepOutTest, TrustsAnEstimateOnlyWithAWellKnownHeightWhenAsked) {
+  const Eigen::Vector3d under(50, 20, 9);
+  TrackEstimate good = reliable_target(12, 0.0);
+  good.vertical_sigma = 0.2;
+  TrackEstimate high = reliable_target(13.5, 1.0);  // sigma 0.3 m overall ...
+  high.position_sigma = 0.6;
+  high.vertical_sigma = 0.6;  // ... but 0.6 m in height
+  TargetKeepOut loose({.radius = 3.85, .below = 1.3, .memory = 2.0});
+  ASSERT_DOUBLE_EQ(loose.ceiling(0.0, good, under, 2.0), 12 - 1.3);
+  EXPECT_DOUBLE_EQ(loose.ceiling(0.5, high, under, 2.0), 13.5 - 1.3);  // the default trusts it
+  TargetKeepOut strict({.radius = 3.85, .below = 1.3, .memory = 2.0, .max_unseen_climb = 0.0,
+                        .trust_vertical_sigma = 0.3});
+  ASSERT_DOUBLE_EQ(strict.ceiling(0.0, good, under, 2.0), 12 - 1.3);
+  EXPECT_DOUBLE_EQ(strict.ceiling(0.5, high, under, 2.0), 12 - 1.3);
+  EXPECT_DOUBLE_EQ(strict.ceiling(1.9, high, under, 2.0), 12 - 1.3);
+  EXPECT_EQ(strict.ceiling(2.1, high, under, 2.0), TargetKeepOut::kNone);  // memory out, not renewed
+  good.position.z() = 11.0;
+  EXPECT_DOUBLE_EQ(strict.ceiling(2.2, good, under, 2.0), 11 - 1.3);
+  // and the whole-position limit is a setting too
+  TargetKeepOut tight({.radius = 3.85, .below = 1.3, .memory = 2.0, .trust_sigma = 0.25});
+  EXPECT_EQ(tight.ceiling(0.0, good, under, 2.0), TargetKeepOut::kNone);  // sigma 0.3: never reliable
+}
+
+TEST(KeepOutTest, SettingsValidateNamesTheField) {
+  EXPECT_TRUE(TargetKeepOut::Settings{}.validate().ok());
+  const auto bad = [](TargetKeepOut::Settings s, const char* field) {
+    const Result r = s.validate();
+    EXPECT_EQ(r.status, Status::InvalidInput) << field;
+    EXPECT_NE(r.message.view().find(field), std::string_view::npos) << r.message.c_str();
+  };
+  bad({.radius = 0.0}, "radius");
+  bad({.memory = -1.0}, "memory");
+  bad({.max_unseen_climb = NAN}, "max_unseen_climb");
+  bad({.unseen_sink = INFINITY}, "unseen_sink");
+  bad({.trust_sigma = 0.0}, "trust_sigma");
+  bad({.trust_vertical_sigma = -1.0}, "trust_vertical_sigma");
 }
 
 TEST(KeepOutTest, LetsTheCageReachAWindSwungBallDuringACatchButNotTheTarget) {

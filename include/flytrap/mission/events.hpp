@@ -13,6 +13,9 @@
 #include <array>
 #include <cstdint>
 #include <string_view>
+#include <tuple>
+
+#include "flytrap/core/status.hpp"
 
 namespace flytrap::mission {
 
@@ -154,6 +157,19 @@ struct EventSettings {
   int ball_k = 2, ball_n = 4;                ///< BALL_DETECTED
   int lost_frames = 5;                       ///< DETECTION_LOST
   int balloon_k = 2, balloon_n = 4;          ///< BALLOON_DETECTED
+
+  /// Every window 1 <= k <= n <= 32 frames (KOfNCounter's bit window), lost_frames in [1, 1000].
+  [[nodiscard]] Result validate() const {
+    const std::array<std::tuple<int, int, const char*>, 4> windows{
+        {{long_range_k, long_range_n, "long_range"}, {short_range_k, short_range_n, "short_range"},
+         {ball_k, ball_n, "ball"}, {balloon_k, balloon_n, "balloon"}}};
+    for (const auto& [k, n, name] : windows)
+      if (!(k >= 1 && k <= n && n <= 32))
+        return Result::error(Status::InvalidInput, "%s_k = %d, %s_n = %d: need 1 <= k <= n <= 32", name, k, name, n);
+    if (!(lost_frames >= 1 && lost_frames <= 1000))
+      return Result::error(Status::InvalidInput, "lost_frames = %d outside [1, 1000]", lost_frames);
+    return Result::success();
+  }
 };
 
 /// Which detector processed a frame and what it found (the mission's view of one frame).

@@ -29,6 +29,7 @@
 #include <limits>
 #include <string_view>
 
+#include "flytrap/core/validate.hpp"
 #include "flytrap/mission/fsm.hpp"
 #include "flytrap/mission/search_pattern.hpp"
 
@@ -41,6 +42,7 @@ struct TrackEstimate {
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
   Eigen::Vector3d acceleration = Eigen::Vector3d::Zero();
   double position_sigma = 1e3;  ///< 1-sigma position uncertainty (largest axis) [m]
+  double vertical_sigma = 1e3;  ///< 1-sigma of the height alone [m]
   double age_s = 1e9;           ///< time since the last measurement update [s]
   /// Constant-acceleration prediction tau seconds ahead (acceleration faded over `fade_s`).
   [[nodiscard]] Eigen::Vector3d predict(double tau, double fade_s = 0.5) const {
@@ -110,6 +112,23 @@ class TargetKeepOut {
     /// the floor passed to ceiling() is taken no lower than this (a LAND box reaches the ground;
     /// a wrong estimate low over the field once pushed the vehicle onto it) [m]
     double min_altitude = 1.5;
+    /// An estimate is reliable (remembered, the memory restarted) while valid with a
+    /// position_sigma under trust_sigma and a vertical_sigma under trust_vertical_sigma [m].
+    /// Under the target the camera looks up, so the box ranging's along-ray error is height
+    /// error: a track 0.5-1.5 m too high at sigma < 1 m led the chase's collisions at 6 m/s.
+    double trust_sigma = 1.0;
+    double trust_vertical_sigma = std::numeric_limits<double>::infinity();
+
+    [[nodiscard]] Result validate() const {
+      if (!(max_unseen_climb >= 0)) return Result::error(Status::InvalidInput, "max_unseen_climb = %g must be >= 0", max_unseen_climb);
+      if (!(trust_vertical_sigma > 0))
+        return Result::error(Status::InvalidInput, "trust_vertical_sigma = %g must be > 0", trust_vertical_sigma);
+      return first_error({check_positive(radius, "radius"), check_non_negative(below, "below"),
+                          check_non_negative(memory, "memory"), check_non_negative(spread, "spread"),
+                          check_non_negative(catch_rise, "catch_rise"), check_non_negative(catch_below, "catch_below"),
+                          check_finite(gripper_height, "gripper_height"), check_non_negative(unseen_sink, "unseen_sink"),
+                          check_finite(min_altitude, "min_altitude"), check_positive(trust_sigma, "trust_sigma")});
+    }
   };
   TargetKeepOut() = default;
   explicit TargetKeepOut(const Settings& s) : s_(s) {}
@@ -123,7 +142,7 @@ class TargetKeepOut {
   /// 6 m/s in moderate wind caught, with this 133 (docs/results.md).
   [[nodiscard]] double ceiling(double t, const TrackEstimate& te, const Eigen::Vector3d& own, double floor,
                                const TrackEstimate* catch_ball = nullptr) {
-    if (te.valid && te.position_sigma < 1.0) {
+    if (te.valid && te.position_sigma < s_.trust_sigma && te.vertical_sigma < s_.trust_vertical_sigma) {
       t_ = t;
       reliable_ = target_ = te.position;
       velocity_ = te.velocity;
@@ -214,6 +233,41 @@ struct GuidanceSettings {
   // acceleration) it kept rising and the target sank onto it (15 of 75 catches at 5 m/s calm).
   double break_away_time = 1.5;  ///< DELIVER first brakes and sinks for this long [s]
   double break_away_drop = 3.0;  ///< ... its goal this far under the vehicle [m]
+
+  /// Positive speeds, lengths, times and accelerations (break_away_* in [0, 10]); the catch
+  /// plan's time window ordered.
+  [[nodiscard]] Result validate() const {
+    if (Result r = first_error(
+            {check_positive(gripper_height, "gripper_height"), check_positive(v_max, "v_max"),
+             check_positive(a_max, "a_max"), check_positive(f_maxv, "f_maxv"),
+             check_positive(long_range_step, "long_range_step"), check_positive(follow_altitude, "follow_altitude"),
+             check_in_range(standoff, 0.5, 50.0, "standoff"), check_finite(below_ball, "below_ball"),
+             check_positive(slowdown_radius, "slowdown_radius"), check_positive(closing_speed_near, "closing_speed_near"),
+             check_positive(tether_length, "tether_length"), check_positive(min_altitude, "min_altitude"),
+             check_positive(catch_max_stale, "catch_max_stale"), check_positive(catch_max_sigma, "catch_max_sigma"),
+             check_finite(catch_entry_along_speed, "catch_entry_along_speed"),
+             check_finite(catch_entry_climb_speed, "catch_entry_climb_speed"),
+             check_in_range(catch_plan_min_time, 0.2, 20.0, "catch_plan_min_time"),
+             check_in_range(catch_plan_max_time, catch_plan_min_time, 20.0, "catch_plan_max_time"),
+             check_in_range(catch_plan_mean_speed, 0.1, 20.0, "catch_plan_mean_speed"),
+             check_non_negative(catch_pass_time, "catch_pass_time"),
+             check_positive(catch_max_target_accel, "catch_max_target_accel"),
+             check_positive(catch_start_max_error, "catch_start_max_error"),
+             check_positive(catch_start_max_rel_speed, "catch_start_max_rel_speed")});
+        !r)
+      return r;
+    return first_error(
+        {check_positive(balloon_standoff, "balloon_standoff"), check_positive(balloon_pass_speed, "balloon_pass_speed"),
+         check_finite(balloon_pass_height, "balloon_pass_height"),
+         check_positive(balloon_pass_through, "balloon_pass_through"),
+         check_positive(balloon_cruise_altitude, "balloon_cruise_altitude"),
+         check_positive(balloon_descend_radius, "balloon_descend_radius"), check_positive(balloon_gate, "balloon_gate"),
+         check_positive(ref_accel_search, "ref_accel_search"), check_in_range(ref_accel_fast, 0.5, 50.0, "ref_accel_fast"),
+         check_in_range(ref_accel_catch, 0.5, 50.0, "ref_accel_catch"),
+         check_positive(ref_accel_intercept, "ref_accel_intercept"),
+         check_in_range(break_away_time, 0.0, 10.0, "break_away_time"),
+         check_in_range(break_away_drop, 0.0, 10.0, "break_away_drop")});
+  }
 };
 
 /// The inputs every guidance rule reads.

@@ -57,8 +57,10 @@ struct InterceptStrategySettings {
   double stiffness = 3.0;           ///< reference filter natural frequency while intercepting [rad/s]
   /// the plan is flown this far ahead in time: misses at 8 m/s had the ball 0.2-0.9 m AHEAD of
   /// the cage along its motion at the closest pass (21 attempts, seeds 1-10), from the
-  /// vehicle's tracking lag (~0.17 m) and the prediction's phase lag; calibrated, not derived [s]
-  double lead_time = 0.06;
+  /// vehicle's tracking lag (~0.17 m) and the prediction's phase lag; calibrated, not derived:
+  /// 300 trials at 8 m/s light caught 121 / 162 / 150 / 114 / 69 at 0 / 0.03 / 0.06 / 0.09 /
+  /// 0.12 s, and 151 against 0.06's 123 at 0.035 on the held-out seeds 301-600 [s]
+  double lead_time = 0.035;
 
   /// Its own fields (the planner's and learner's settings have their own validate(), called
   /// once the scenario's geometry is filled in): positive periods and time constants, and the

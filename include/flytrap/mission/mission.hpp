@@ -74,6 +74,10 @@ struct MissionSettings {
   /// faster than last seen (TargetKeepOut::Settings::max_unseen_climb, unseen_sink) [m/s]
   double target_keepout_max_climb = std::numeric_limits<double>::infinity();
   double target_keepout_sink = 0.0;
+  /// the keep-out trusts (remembers) an estimate under these sigmas, all axes' and the height's
+  /// (TargetKeepOut::Settings::trust_sigma, trust_vertical_sigma; inf: no vertical limit) [m]
+  double target_keepout_trust_sigma = 1.0;
+  double target_keepout_trust_vertical_sigma = std::numeric_limits<double>::infinity();
   /// during a catch the CoM stays (hull_height + body_height) / 2 + this under the target [m]
   double target_keepout_catch_margin = 0.35;
   /// Soft position bounds of the NMPC (NmpcController::set_position_bounds), an exact L1
@@ -109,20 +113,18 @@ struct MissionSettings {
       return Result::error(Status::InvalidInput, "mission.replan_rate: %g must be in (0, control_rate]", replan_rate);
     if (!(horizon > 0.1 && horizon <= 6.0))
       return Result::error(Status::InvalidInput, "mission.horizon: %g outside (0.1, 6] s", horizon);
-    if (!(guidance.standoff > 0.5))
-      return Result::error(Status::InvalidInput, "mission.guidance.standoff = %g must be > 0.5 m", guidance.standoff);
-    if (!(guidance.catch_plan_min_time > 0.2 && guidance.catch_plan_max_time >= guidance.catch_plan_min_time &&
-          guidance.catch_plan_mean_speed > 0.1))
-      return Result::error(Status::InvalidInput,
-                           "mission.guidance: catch_plan_min_time must be > 0.2 s, catch_plan_max_time >= it and "
-                           "catch_plan_mean_speed > 0.1 m/s");
-    if (!(guidance.ref_accel_fast > 0.5 && guidance.ref_accel_catch > 0.5))
-      return Result::error(Status::InvalidInput, "mission.guidance: ref_accel_fast and ref_accel_catch must be > 0.5 m/s^2");
-    if (!(guidance.break_away_time >= 0 && guidance.break_away_time <= 10 && guidance.break_away_drop >= 0 &&
-          guidance.break_away_drop <= 10))
-      return Result::error(Status::InvalidInput,
-                           "mission.guidance: break_away_time (%g s) and break_away_drop (%g m) must be in [0, 10]",
-                           guidance.break_away_time, guidance.break_away_drop);
+    // the nested settings' own checks, their messages prefixed with the key's path
+    auto under = [](const char* prefix, const Result& r) {
+      return r ? r : Result::error(r.status, "%s%s", prefix, r.message.c_str());
+    };
+    for (const Result& r : {under("mission.guidance.", guidance.validate()), under("mission.search.", search.validate()),
+                            under("mission.events.", events.validate()), under("mission.ranging.", ranging.validate()),
+                            under("mission.target_filter.", target_filter.validate()),
+                            under("mission.ball_filter.", ball_filter.validate()),
+                            under("mission.ball_pendulum.", ball_pendulum.validate()),
+                            under("mission.intercept.learner.", intercept.learner.validate()),
+                            under("mission.intercept.guidance.", intercept.guidance.validate())})
+      if (!r) return r;
     if (Result r = intercept.validate(); !r) return r;
     if (!(max_wall_s > 0)) return Result::error(Status::InvalidInput, "mission.max_wall_s must be > 0");
     if (!(nmpc_bounds_weight >= 0 && std::isfinite(nmpc_bounds_weight)))
@@ -131,12 +133,39 @@ struct MissionSettings {
     if (!(nmpc_geofence_margin >= 0 && nmpc_geofence_margin <= geofence_margin))
       return Result::error(Status::InvalidInput, "mission.nmpc_geofence_margin = %g must be in [0, geofence_margin = %g]",
                            nmpc_geofence_margin, geofence_margin);
-    if (!(target_keepout >= 0 && target_keepout_below >= 0 && target_keepout_memory >= 0 &&
-          target_keepout_max_climb >= 0 && target_keepout_sink >= 0 && std::isfinite(target_keepout_sink)))
-      return Result::error(Status::InvalidInput,
-                           "mission: target_keepout, target_keepout_below, target_keepout_memory, "
-                           "target_keepout_max_climb and target_keepout_sink (finite) must be >= 0");
-    return Result::success();
+    // the keep-out's fields by their mission keys (TargetKeepOut::Settings::validate checks the same)
+    if (!(target_keepout_max_climb >= 0))  // inf allowed
+      return Result::error(Status::InvalidInput, "mission.target_keepout_max_climb = %g must be >= 0",
+                           target_keepout_max_climb);
+    if (!(target_keepout_trust_vertical_sigma > 0))  // inf allowed
+      return Result::error(Status::InvalidInput, "mission.target_keepout_trust_vertical_sigma = %g must be > 0",
+                           target_keepout_trust_vertical_sigma);
+    if (Result r = first_error({check_non_negative(target_keepout, "mission.target_keepout"),
+                                check_non_negative(target_keepout_below, "mission.target_keepout_below"),
+                                check_non_negative(target_keepout_memory, "mission.target_keepout_memory"),
+                                check_non_negative(target_keepout_sink, "mission.target_keepout_sink"),
+                                check_non_negative(target_keepout_catch_margin, "mission.target_keepout_catch_margin"),
+                                check_positive(target_keepout_trust_sigma, "mission.target_keepout_trust_sigma")});
+        !r)
+      return r;
+    return keepout_settings(0.0, 0.0, 0.0).validate();
+  }
+
+  /// The keep-out's settings from these and the scenario's geometry: within hull_radius +
+  /// body_radius + target_keepout + 1 m of the target horizontally, and at a catch no closer
+  /// than (hull_height + body_height) / 2 + target_keepout_catch_margin under it.
+  [[nodiscard]] TargetKeepOut::Settings keepout_settings(double clearance_radius, double clearance_height,
+                                                         double gripper_height) const {
+    return {.radius = clearance_radius + target_keepout + 1.0,
+            .below = target_keepout_below,
+            .memory = target_keepout_memory,
+            .catch_below = 0.5 * clearance_height + target_keepout_catch_margin,
+            .gripper_height = gripper_height,
+            .max_unseen_climb = target_keepout_max_climb,
+            .unseen_sink = target_keepout_sink,
+            .min_altitude = guidance.min_altitude,
+            .trust_sigma = target_keepout_trust_sigma,
+            .trust_vertical_sigma = target_keepout_trust_vertical_sigma};
   }
 };
 
@@ -305,14 +334,9 @@ class MissionRunner {
     ctx_.ball_deadline_s = ms.task == Task::Both ? std::min(limit, 0.6 * sc.duration) : limit;
     events_ = EventGenerator(ms.events);
     target_ = detail::TrackFilter(ms.target_filter);
-    keepout_ = TargetKeepOut({.radius = sc.interceptor.hull_radius + sc.target.body_radius + ms.target_keepout + 1.0,
-                              .below = ms.target_keepout_below,
-                              .memory = ms.target_keepout_memory,
-                              .catch_below = 0.5 * (sc.interceptor.hull_height + sc.target.body_height) + ms.target_keepout_catch_margin,
-                              .gripper_height = ms_.guidance.gripper_height,
-                              .max_unseen_climb = ms.target_keepout_max_climb,
-                              .unseen_sink = ms.target_keepout_sink,
-                              .min_altitude = ms.guidance.min_altitude});
+    keepout_ = TargetKeepOut(ms.keepout_settings(sc.interceptor.hull_radius + sc.target.body_radius,
+                                                 sc.interceptor.hull_height + sc.target.body_height,
+                                                 ms_.guidance.gripper_height));
     ball_ = detail::TrackFilter(ms.ball_filter);
     detail::PendulumBallFilterSettings ps = ms.ball_pendulum;
     ps.tether_length = sc.ball.tether_length;

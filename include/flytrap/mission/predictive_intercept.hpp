@@ -400,6 +400,11 @@ struct InterceptGuidanceSettings {
   /// When a committed plan cannot be re-planned from the current state (limits, arena), keep
   /// flying it instead of aborting (the controller tracks the old plan; the mission uses this).
   bool keep_plan_on_replan_failure = false;
+
+  [[nodiscard]] Result validate() const {
+    return first_error({check_positive(replan_period, "replan_period"), check_non_negative(commit_time, "commit_time"),
+                        check_positive(abort_miss, "abort_miss"), check_non_negative(retry_delay, "retry_delay")});
+  }
 };
 
 class InterceptGuidance {

@@ -14,6 +14,7 @@
 #include <numbers>
 
 #include "flytrap/core/status.hpp"
+#include "flytrap/core/validate.hpp"
 
 namespace flytrap::mission {
 
@@ -35,6 +36,13 @@ struct SearchSettings {
   double speed = 2.0;              ///< slow, for sharp images [m/s]
   double camera_pitch_up_deg = 10.0;
   bool lower_border = true;        ///< use the y = min border (else y = max)
+
+  [[nodiscard]] Result validate() const {
+    return first_error({check_positive(semi_axis_along, "semi_axis_along"),
+                        check_positive(semi_axis_inward, "semi_axis_inward"),
+                        check_non_negative(border_margin, "border_margin"), check_positive(altitude, "altitude"),
+                        check_positive(speed, "speed"), check_in_range(camera_pitch_up_deg, -90.0, 90.0, "camera_pitch_up_deg")});
+  }
 };
 
 /// A semi-ellipse flown back and forth at constant speed, parametrised by time.
@@ -44,8 +52,7 @@ class SearchPattern {
   SearchPattern(const Arena& arena, const SearchSettings& s) : arena_(arena), s_(s) {}
 
   [[nodiscard]] Result validate() const {
-    if (!(s_.semi_axis_along > 0 && s_.semi_axis_inward > 0 && s_.speed > 0))
-      return Result::error(Status::InvalidInput, "search: semi axes and speed must be positive");
+    if (Result r = s_.validate(); !r) return Result::error(r.status, "search.%s", r.message.c_str());
     if (!(s_.altitude > arena_.min.z() && s_.altitude < arena_.max.z()))
       return Result::error(Status::InvalidInput, "search.altitude outside the arena");
     return Result::success();

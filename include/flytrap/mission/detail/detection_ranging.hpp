@@ -21,6 +21,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "flytrap/core/validate.hpp"
 #include "flytrap/sim/camera.hpp"
 #include "flytrap/sim/types.hpp"
 
@@ -42,6 +43,13 @@ struct RangingSettings {
   double assumed_altitude = 11.0; ///< point detections: plane of the target [m]
   double point_rel_sigma = 0.35;  ///< point detections: along-ray sigma / range
   double max_range = 80.0;
+
+  [[nodiscard]] Result validate() const {
+    return first_error({check_positive(rel_range_sigma, "rel_range_sigma"), check_positive(pixel_sigma, "pixel_sigma"),
+                        check_non_negative(center_rel_sigma, "center_rel_sigma"),
+                        check_non_negative(border_px, "border_px"), check_finite(assumed_altitude, "assumed_altitude"),
+                        check_positive(point_rel_sigma, "point_rel_sigma"), check_positive(max_range, "max_range")});
+  }
 };
 
 inline Eigen::Matrix3d ray_covariance(const Eigen::Vector3d& d, double s_along, double s_across) {

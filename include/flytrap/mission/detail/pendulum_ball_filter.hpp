@@ -30,6 +30,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "flytrap/core/validate.hpp"
 #include "flytrap/mission/guidance.hpp"
 
 namespace flytrap::mission::detail {
@@ -49,6 +50,18 @@ struct PendulumBallFilterSettings {
   double gate = 16.0;                ///< chi-square (3 dof ~0.999; the 2-dof carrier uses 13.8)
   double max_age = 1.0;              ///< estimate invalid after this long without a ball update [s]
   double max_substep = 0.005;        ///< [s]
+
+  [[nodiscard]] Result validate() const {
+    return first_error({check_positive(tether_length, "tether_length"), check_positive(gravity, "gravity"),
+                        check_non_negative(swing_damping, "swing_damping"),
+                        check_non_negative(drag_per_speed, "drag_per_speed"), check_positive(q_carrier, "q_carrier"),
+                        check_positive(q_swing, "q_swing"), check_positive(q_drag, "q_drag"),
+                        check_positive(q_vertical, "q_vertical"),
+                        check_positive(initial_velocity_sigma, "initial_velocity_sigma"),
+                        check_positive(initial_swing_sigma, "initial_swing_sigma"),
+                        check_positive(initial_accel_sigma, "initial_accel_sigma"), check_positive(gate, "gate"),
+                        check_positive(max_age, "max_age"), check_in_range(max_substep, 1e-4, 0.05, "max_substep")});
+  }
 };
 
 class PendulumBallFilter {
@@ -124,6 +137,7 @@ class PendulumBallFilter {
     const Eigen::Vector2d ah = ball_accel_h(x);
     e.acceleration = Eigen::Vector3d(ah.x(), ah.y(), x[14]);
     e.position_sigma = std::sqrt(std::max({P(0, 0), P(1, 1), P(12, 12), 0.0}));
+    e.vertical_sigma = std::sqrt(std::max(P(12, 12), 0.0));
     e.age_s = t - last_update_;
     e.valid = e.age_s < s_.max_age && updates_ >= 3;
     return e;

@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "flytrap/core/validate.hpp"
 #include "flytrap/mission/guidance.hpp"
 
 namespace flytrap::mission::detail {
@@ -33,6 +34,15 @@ struct TrackFilterSettings {
   /// initial_velocity_sigma. From rest, a restarted track was valid (3 updates, ~0.1 s) with a
   /// velocity metres per second off at 8 m/s [m/s].
   double restart_velocity_sigma = 2.5;
+
+  [[nodiscard]] Result validate() const {
+    return first_error({check_positive(jerk_density, "jerk_density"),
+                        check_positive(initial_velocity_sigma, "initial_velocity_sigma"),
+                        check_positive(initial_accel_sigma, "initial_accel_sigma"), check_positive(gate, "gate"),
+                        check_positive(max_age, "max_age"), check_positive(max_accel, "max_accel"),
+                        check_non_negative(accel_horizon, "accel_horizon"),
+                        check_positive(restart_velocity_sigma, "restart_velocity_sigma")});
+  }
 };
 
 class TrackFilter {
@@ -109,6 +119,7 @@ class TrackFilter {
     e.velocity = x.segment<3>(3);
     e.acceleration = x.segment<3>(6);
     e.position_sigma = std::sqrt(std::max(P.diagonal().head<3>().maxCoeff(), 0.0));
+    e.vertical_sigma = std::sqrt(std::max(P(2, 2), 0.0));
     e.age_s = t - last_update_;
     e.valid = e.age_s < s_.max_age && updates_ >= 3;
     return e;
