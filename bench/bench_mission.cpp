@@ -10,13 +10,14 @@
 
 using namespace flytrap;
 
-static void run_segment(benchmark::State& state, mission::ControllerKind kind) {
+static void run_segment(benchmark::State& state, mission::ControllerKind kind, double bounds_weight = 0.0) {
   sim::Scenario sc;
   sc.seed = 2;
   sc.target.speed_fast = sc.target.speed_slow = 8.0;
   sc.duration = 60.0;
   mission::MissionSettings ms;
   ms.controller = kind;
+  ms.nmpc_bounds_weight = bounds_weight;  // 0, the default since the fifteenth session: off
   ms.log_rate = 0;
   double sim_s = 0, wall_s = 0;
   for (auto _ : state) {
@@ -33,7 +34,13 @@ static void run_segment(benchmark::State& state, mission::ControllerKind kind) {
 
 static void BM_MissionRealtimeFactor_Nmpc(benchmark::State& s) { run_segment(s, mission::ControllerKind::Nmpc); }
 static void BM_MissionRealtimeFactor_Pid(benchmark::State& s) { run_segment(s, mission::ControllerKind::Pid); }
+// the same trial with the NMPC's soft position bounds on (the default of the twelfth to the
+// fourteenth session); it may fly differently, so compare the rates (this seed's does not)
+static void BM_MissionRealtimeFactor_NmpcBounds(benchmark::State& s) {
+  run_segment(s, mission::ControllerKind::Nmpc, 300.0);
+}
 BENCHMARK(BM_MissionRealtimeFactor_Nmpc)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_MissionRealtimeFactor_NmpcBounds)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_MissionRealtimeFactor_Pid)->Unit(benchmark::kSecond)->Iterations(1);
 
 // A track filter that has followed a target at 8 m/s on a 15 m circle for 3 s at 20 Hz.

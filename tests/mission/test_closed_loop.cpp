@@ -15,13 +15,13 @@ using flytrap::mission::State;
 
 namespace {
 // seeds whose layouts put a catch inside the short trials (chosen once, fixed: regression runs)
-// re-chosen when the behaviour changes (last: the NMPC's soft position bounds, twelfth
-// session): the first seed with a clean catch inside 120 s in
-// `flytrap-mission --trials 12|40 --target-speed 5|8 --wind calm --duration 120`
-// (5 m/s: 9 of seeds 1-12 catch, none collides, the first seed 2; 8 m/s: 7 of seeds 1-12,
-// the first seed 1)
+// re-chosen when the behaviour changes (last: the follow goal's velocity from the seen ball,
+// fifteenth session): the first seed with a clean catch inside 120 s in
+// `flytrap-mission --trials 12 --target-speed 5|8 --wind calm --duration 120`
+// (5 m/s: 10 of seeds 1-12 catch, none collides, the first seed 2; 8 m/s: 7 of seeds 1-12,
+// none collides, the first seed 2)
 constexpr std::uint64_t kSeed5 = 2;
-constexpr std::uint64_t kSeed8 = 1;
+constexpr std::uint64_t kSeed8 = 2;
 constexpr std::uint64_t kSeedBalloons = 1;
 
 sim::Scenario scenario(std::uint64_t seed, double speed, double duration,

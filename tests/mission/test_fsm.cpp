@@ -312,6 +312,40 @@ TEST(GuidanceTest, FollowShortRangeFeedsForwardNoVerticalAccelerationAndHoldsWhe
   EXPECT_GE(hold.max_speed, in.velocity.norm());
 }
 
+TEST(GuidanceTest, FollowShortRangeMovesVerticallyWithTheBallNotWithALostTargetTrack) {
+  // Chase 8 m/s light seed 362 (fifteenth session): after a missed pass the target's track was
+  // lost, coasting upwards at 2.3 m/s, while the ball was still seen. The goal (from the ball)
+  // was 1.6 m below the vehicle, but its velocity was the lost track's; fed forward at the
+  // follow stiffness it lifted the reference at 1 m/s into the target's body.
+  const GuidanceRig rig;
+  GuidanceInput in;
+  in.position = {20, 20, 10.5};
+  in.velocity = {6, 0, 0.3};
+  in.ball.valid = true;
+  in.ball.position = {24, 20, 10.4};
+  in.ball.velocity = {6.2, 0.4, 0.3};
+  in.target.valid = false;
+  in.target.position = {24, 20, 14.0};  // drifted 2 m above the truth
+  in.target.velocity = {6.0, 0.0, 2.3};
+  const Goal lost = rig.g.follow_short_range(in);
+  EXPECT_EQ(lost.velocity, in.ball.velocity);  // all of it from the seen ball
+  // fly the reference towards it for 1 s: it must not climb
+  ReferenceGenerator r;
+  r.reset(0.0, in.position, in.velocity, 0.0);
+  double top = in.position.z();
+  for (int k = 1; k <= 100; ++k) {
+    Goal g = lost;
+    g.position += lost.velocity * (k * 0.01);
+    r.update(k * 0.01, 0.01, g, 2.0, 0.05);
+    top = std::max(top, r.sample(k * 0.01).p.z());
+  }
+  EXPECT_LT(top, in.position.z() + 0.1);
+  // a valid target gives the horizontal motion, the ball (the goal's height) the vertical
+  in.target.valid = true;
+  const Goal seen = rig.g.follow_short_range(in);
+  EXPECT_EQ(seen.velocity, Eigen::Vector3d(6.0, 0.0, 0.3));
+}
+
 TEST(ReferenceTest, TracksAConstantVelocityGoalWithoutLag) {
   ReferenceGenerator r;
   r.reset(0.0, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), 0.0);

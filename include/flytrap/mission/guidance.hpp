@@ -452,8 +452,14 @@ inline Goal follow_short_goal(const GuidanceInput& in, const GuidanceSettings& s
   Eigen::Vector3d grip = ball.position - s.standoff * dir - s.below_ball * Eigen::Vector3d::UnitZ();
   g.position = grip - s.gripper_height * Eigen::Vector3d::UnitZ();
   g.position.z() = std::max(g.position.z(), s.min_altitude);
-  g.velocity = in.target.velocity;
-  g.acceleration = in.target.acceleration;
+  // The goal moves like the estimates it is built from: horizontally like the target (the
+  // ball's when the target's track is lost: a lost track's velocity is a coast's), vertically
+  // like the ball, whose height gives the goal's. The target's vertical velocity is the box
+  // ranging's worst axis under it: a lost track drifting up at 2.3 m/s, fed forward, lifted the
+  // vehicle 0.9 m against a goal 1.6 m below it and into the target (chase 8 m/s light, seed 362).
+  const TrackEstimate& mover = in.target.valid ? in.target : ball;
+  g.velocity = Eigen::Vector3d(mover.velocity.x(), mover.velocity.y(), ball.velocity.z());
+  g.acceleration = mover.acceleration;
   const Eigen::Vector3d to_target = in.target.position - in.position;
   g.yaw = std::atan2(to_target.y(), to_target.x());
   // safety slow-down: near the target the closing speed is capped

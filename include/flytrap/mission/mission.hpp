@@ -83,8 +83,10 @@ struct MissionSettings {
   /// Soft position bounds of the NMPC (NmpcController::set_position_bounds), an exact L1
   /// penalty of this weight per metre (0 = off): the CoM under the goal box's top (the target
   /// keep-out's ceiling, or the geofence's) and nmpc_geofence_margin inside the geofence
-  /// horizontally. The reference alone does not hold them while the vehicle brakes.
-  double nmpc_bounds_weight = 300.0;
+  /// horizontally. The reference alone does not hold them while the vehicle brakes. Off by
+  /// default since the fifteenth session: in 2400 trials they changed neither the catches nor
+  /// the collisions measurably and took a third of the NMPC's time (docs/results.md).
+  double nmpc_bounds_weight = 0.0;
   double nmpc_geofence_margin = 0.5;  ///< [m] (the reference keeps geofence_margin)
   GuidanceSettings guidance;
   SearchSettings search;
@@ -133,7 +135,8 @@ struct MissionSettings {
     if (!(nmpc_geofence_margin >= 0 && nmpc_geofence_margin <= geofence_margin))
       return Result::error(Status::InvalidInput, "mission.nmpc_geofence_margin = %g must be in [0, geofence_margin = %g]",
                            nmpc_geofence_margin, geofence_margin);
-    // the keep-out's fields by their mission keys (TargetKeepOut::Settings::validate checks the same)
+    // the keep-out's fields by their mission keys: they are all TargetKeepOut::Settings takes
+    // from here (keepout_settings), so its own validate() would only repeat these checks
     if (!(target_keepout_max_climb >= 0))  // inf allowed
       return Result::error(Status::InvalidInput, "mission.target_keepout_max_climb = %g must be >= 0",
                            target_keepout_max_climb);
@@ -148,7 +151,7 @@ struct MissionSettings {
                                 check_positive(target_keepout_trust_sigma, "mission.target_keepout_trust_sigma")});
         !r)
       return r;
-    return keepout_settings(0.0, 0.0, 0.0).validate();
+    return Result::success();
   }
 
   /// The keep-out's settings from these and the scenario's geometry: within hull_radius +
