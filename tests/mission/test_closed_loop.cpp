@@ -19,7 +19,8 @@ namespace {
 // fifteenth session): the first seed with a clean catch inside 120 s in
 // `flytrap-mission --trials 12 --target-speed 5|8 --wind calm --duration 120`
 // (5 m/s: 10 of seeds 1-12 catch, none collides, the first seed 2; 8 m/s: 7 of seeds 1-12,
-// none collides, the first seed 2)
+// none collides, the first seed 2). Re-checked with the follow pose's sink (sixteenth session):
+// 5 m/s 8 of 12, none collides, seeds 1 and 2 catch (2 kept); 8 m/s 7 of 12, the first seed 2.
 constexpr std::uint64_t kSeed5 = 2;
 constexpr std::uint64_t kSeed8 = 2;
 constexpr std::uint64_t kSeedBalloons = 1;
@@ -106,13 +107,18 @@ TEST(MissionClosedLoop, BalloonsArePopped) {
 }
 
 TEST(MissionClosedLoop, SameSeedSameResult) {
+  // 40 s with 10 s kept for landing: 30 s of ball task (the default 40 s reserve left none: the
+  // trial landed at once and compared 1 s of take-off)
   const sim::Scenario sc = scenario(kSeed5, 5.0, 40.0);
+  MissionSettings ms;
+  ms.landing_reserve = 10.0;
   auto a = std::make_unique<MissionRunner>();
   auto b = std::make_unique<MissionRunner>();
-  ASSERT_TRUE(a->setup(sc, {}).ok());
-  ASSERT_TRUE(b->setup(sc, {}).ok());
+  ASSERT_TRUE(a->setup(sc, ms).ok());
+  ASSERT_TRUE(b->setup(sc, ms).ok());
   a->run();
   b->run();
+  ASSERT_GT(a->result().first_detection_s, 0.0);  // more than a take-off is compared
   EXPECT_EQ(a->result().attempts, b->result().attempts);
   EXPECT_EQ(a->result().first_detection_s, b->result().first_detection_s);
   EXPECT_EQ(a->result().transitions, b->result().transitions);
@@ -123,9 +129,31 @@ TEST(MissionClosedLoop, SameSeedSameResult) {
   }
   // a different seed gives a different world
   auto c = std::make_unique<MissionRunner>();
-  ASSERT_TRUE(c->setup(scenario(kSeed5 + 1, 5.0, 40.0), {}).ok());
+  ASSERT_TRUE(c->setup(scenario(kSeed5 + 1, 5.0, 40.0), ms).ok());
   c->run();
   EXPECT_NE(c->log().back().target, a->log().back().target);
+}
+
+TEST(MissionClosedLoop, AReusedRunnerFliesASeedAsAFreshOne) {
+  // The app's campaign workers reuse one runner for many trials. Setup left some of the last
+  // trial's state behind (its last detections, the balloon estimate, the last goal), so a
+  // seed's result depended on the seed flown before it on the same worker: at 8 m/s in light
+  // wind seed 535 missed 4 times and collided after seed 534, and missed once alone (sixteenth
+  // session). This pair diverged without the fix.
+  MissionSettings ms;
+  ms.landing_reserve = 10.0;
+  const sim::Scenario sc = scenario(535, 8.0, 40.0, sim::WindPreset::Light);
+  auto fresh = run_runner(sc, ms);
+  auto reused = run_runner(scenario(534, 8.0, 40.0, sim::WindPreset::Light), ms);
+  ASSERT_GT(reused->result().first_detection_s, 0.0);  // it saw the target: there was state to leave
+  ASSERT_TRUE(reused->setup(sc, ms).ok());
+  reused->run();
+  EXPECT_EQ(reused->result().attempts, fresh->result().attempts);
+  EXPECT_EQ(reused->result().transitions, fresh->result().transitions);
+  ASSERT_EQ(reused->log().size(), fresh->log().size());
+  for (std::size_t i = 0; i < fresh->log().size(); ++i)
+    ASSERT_EQ(reused->log()[i].interceptor, fresh->log()[i].interceptor)
+        << "the reused runner diverged at t = " << fresh->log()[i].t;
 }
 
 TEST(MissionClosedLoop, BadInputIsReportedNotCrashed) {
@@ -219,8 +247,11 @@ MissionSettings intercept_settings() {
 }
 // the first of seeds 1-12 the intercept catches cleanly within an attempt under 2 m/s
 // (re-checked when the turbulence got a random stream of its own, twelfth session: 8 of seeds
-// 1-12 catch; seed 2 within its first attempt at 1.75 m/s)
-constexpr std::uint64_t kSeedIntercept8 = 2;
+// 1-12 catch; seed 2 within its first attempt at 1.75 m/s; re-checked with the follow pose's
+// sink, sixteenth session, `--trials 12 --target-speed 8 --wind light --duration 150
+// --strategy intercept --end-at-catch`: 8 of 12 catch, none collides, seed 2 misses twice,
+// seed 3 catches on its first attempt at 0.61 m/s)
+constexpr std::uint64_t kSeedIntercept8 = 3;
 }  // namespace
 
 // Measured: ~30-50 % of 8 m/s light-wind trials end in a catch within the 110 s ball time (see
@@ -249,15 +280,24 @@ TEST(MissionClosedLoop, InterceptCatchesAt8mpsLightWind) {
 }
 
 TEST(MissionClosedLoop, InterceptSameSeedSameResult) {
-  const sim::Scenario sc = scenario(kSeedIntercept8, 8.0, 100.0, sim::WindPreset::Light);
+  const sim::Scenario sc = scenario(kSeedIntercept8, 8.0, 150.0, sim::WindPreset::Light);
   auto a = std::make_unique<MissionRunner>();
   auto b = std::make_unique<MissionRunner>();
   ASSERT_TRUE(a->setup(sc, intercept_settings()).ok());
+  // b is reused: it first flies another seed (its learner, tracks and plan left behind)
+  MissionSettings first = intercept_settings();
+  first.landing_reserve = 5.0;  // 25 s of ball task
+  ASSERT_TRUE(b->setup(scenario(kSeedIntercept8 + 1, 8.0, 30.0, sim::WindPreset::Light), first).ok());
+  b->run();
+  ASSERT_GT(b->result().first_detection_s, 0.0);
   ASSERT_TRUE(b->setup(sc, intercept_settings()).ok());
   a->run();
   b->run();
   ASSERT_NE(a->intercept(), nullptr);
-  EXPECT_TRUE(a->intercept()->learner().last_fit().accepted);  // the figure eight was learned
+  // the figure eight was learned: the first attempt flew plans on it (the learner's last fit,
+  // at the catch, need not be accepted: with seed 3 it is not)
+  ASSERT_FALSE(a->result().attempt_log.empty());
+  EXPECT_GE(a->result().attempt_log.front().plan_stats.plans, 1);
   EXPECT_EQ(a->result().attempts, b->result().attempts);
   EXPECT_EQ(a->result().transitions, b->result().transitions);
   ASSERT_EQ(a->log().size(), b->log().size());

@@ -245,7 +245,8 @@ TEST(Search, SemiEllipseNearTheLongBorderAtLowAltitude) {
 }
 
 namespace {
-struct GuidanceRig {  // the guidance with default settings over the default arena
+struct GuidanceRig {  // the guidance with default (or the given) settings over the default arena
+  explicit GuidanceRig(GuidanceSettings s = {}) : gs(s) {}
   Arena arena;
   SearchPattern sp{arena, {}};
   GuidanceSettings gs;
@@ -289,7 +290,9 @@ TEST(GuidanceTest, FollowShortRangeKeepsStandoffBehindAndBelow) {
 }
 
 TEST(GuidanceTest, FollowShortRangeFeedsForwardNoVerticalAccelerationAndHoldsWhenBothTracksAreLost) {
-  const GuidanceRig rig;
+  GuidanceSettings hold_settings;
+  hold_settings.lost_sink_speed = 0.0;  // hold the altitude when both tracks are lost
+  const GuidanceRig rig(hold_settings);
   GuidanceInput in;
   in.position = {10, 0, 8};
   in.velocity = {7, 1, 0.5};
@@ -310,6 +313,45 @@ TEST(GuidanceTest, FollowShortRangeFeedsForwardNoVerticalAccelerationAndHoldsWhe
   EXPECT_EQ(hold.velocity, Eigen::Vector3d(7, 1, 0));
   EXPECT_EQ(hold.acceleration, Eigen::Vector3d::Zero());
   EXPECT_GE(hold.max_speed, in.velocity.norm());
+}
+
+TEST(GuidanceTest, FollowShortRangeSinksWhenBothTracksAreLost) {
+  // Chase 8 m/s light seed 342 (fifteenth session): both tracks lost for 2.6 s right under a
+  // target descending at 0.8-1.5 m/s; the vehicle held its altitude and the target came down
+  // onto it. With lost_sink_speed the follow pose sinks at that rate towards min_altitude + 1 m.
+  GuidanceSettings gs;
+  gs.lost_sink_speed = 1.5;
+  const GuidanceRig rig(gs);
+  GuidanceInput in;
+  in.position = {30, 20, 9.0};
+  in.velocity = {6, 1, 0.8};  // still climbing out of a missed pass
+  in.target.valid = false;
+  in.target.position = {31, 20, 14.0};
+  in.ball.valid = false;
+  const Goal lost = rig.g.follow_short_range(in);
+  EXPECT_DOUBLE_EQ(lost.position.z(), gs.min_altitude + 1.0);
+  EXPECT_EQ(lost.position.head<2>(), in.position.head<2>());
+  EXPECT_EQ(lost.velocity, Eigen::Vector3d(6, 1, 0));  // coasts on horizontally
+  EXPECT_DOUBLE_EQ(lost.max_vertical_speed, 1.5);
+  // fly it (the vehicle on its reference, the goal rebuilt every tick from where it is): it
+  // sinks at no more than the set rate, 1.5 m/s less the ramp in the first 2 s, and stops at
+  // the floor, not under it
+  ReferenceGenerator r;
+  r.reset(0.0, in.position, in.velocity, 0.0);
+  double fastest_sink = 0.0, lowest = in.position.z();
+  double z_after_2s = 0.0;
+  for (int k = 1; k <= 1000; ++k) {
+    in.position = r.position();
+    in.velocity = r.velocity();
+    r.update(k * 0.01, 0.01, rig.g.follow_short_range(in), 2.0, 0.05);
+    fastest_sink = std::max(fastest_sink, -r.velocity().z());
+    lowest = std::min(lowest, r.position().z());
+    if (k == 200) z_after_2s = r.position().z();
+  }
+  EXPECT_LE(fastest_sink, 1.5 + 1e-9);
+  EXPECT_LT(z_after_2s, 9.0 - 2.0);  // 9 m less about 2.6 m: it sinks, it does not hold
+  EXPECT_GT(lowest, gs.min_altitude + 1.0 - 0.1);
+  EXPECT_NEAR(r.position().z(), gs.min_altitude + 1.0, 0.1);
 }
 
 TEST(GuidanceTest, FollowShortRangeMovesVerticallyWithTheBallNotWithALostTargetTrack) {

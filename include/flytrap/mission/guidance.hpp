@@ -233,6 +233,12 @@ struct GuidanceSettings {
   // acceleration) it kept rising and the target sank onto it (15 of 75 catches at 5 m/s calm).
   double break_away_time = 1.5;  ///< DELIVER first brakes and sinks for this long [s]
   double break_away_drop = 3.0;  ///< ... its goal this far under the vehicle [m]
+  /// FOLLOW_SHORT_RANGE with both tracks lost: sink at up to this rate towards `min_altitude`
+  /// + 1 m while coasting on horizontally (0: hold the altitude). The target is above the
+  /// vehicle whenever it follows, and out of view above it descended onto a vehicle that held
+  /// (sixteenth session: collisions before the catch 9 -> 2 in the 1800-trial grid, catches
+  /// 1260 -> 1221, all of the loss at 5 m/s; docs/results.md).
+  double lost_sink_speed = 1.5;  ///< [m/s]
 
   /// Positive speeds, lengths, times and accelerations (break_away_* in [0, 10]); the catch
   /// plan's time window ordered.
@@ -266,7 +272,8 @@ struct GuidanceSettings {
          check_in_range(ref_accel_catch, 0.5, 50.0, "ref_accel_catch"),
          check_positive(ref_accel_intercept, "ref_accel_intercept"),
          check_in_range(break_away_time, 0.0, 10.0, "break_away_time"),
-         check_in_range(break_away_drop, 0.0, 10.0, "break_away_drop")});
+         check_in_range(break_away_drop, 0.0, 10.0, "break_away_drop"),
+         check_in_range(lost_sink_speed, 0.0, 4.0, "lost_sink_speed")});
   }
 };
 
@@ -632,10 +639,14 @@ class Guidance {
     if (!in.ball.valid && !in.target.valid) {
       // both tracks lost (until DETECTION_LOST ends the state): an invalid track's position is
       // no place to go (a restarted track or a long coast; one such goal was 4 m above the
-      // target): hold the altitude and coast on horizontally
+      // target): coast on horizontally, and hold the altitude or sink at `lost_sink_speed`
       Goal g;
       g.position = in.position;
       g.velocity = Eigen::Vector3d(in.velocity.x(), in.velocity.y(), 0.0);
+      if (s_.lost_sink_speed > 0.0) {
+        g.position.z() = std::min(in.position.z(), s_.min_altitude + 1.0);
+        g.max_vertical_speed = s_.lost_sink_speed;
+      }
       g.yaw = in.yaw;
       g.max_speed = std::max(in.velocity.norm(), 1.0);
       g.max_accel = s_.ref_accel_fast;

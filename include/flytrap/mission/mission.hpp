@@ -416,8 +416,25 @@ class MissionRunner {
     state_entry_s_ = 0;
     search_clock_ = 0;
     plan_ = CatchPlan{};
+    // everything a trial leaves behind: a runner reused for the next trial (the app's campaign
+    // workers) must fly it exactly as a fresh one. The last trial's last UAV detection (the
+    // gimbal's and FOLLOW_LONG_RANGE's fallback) was left, and a seed's result depended on the
+    // seed flown before it on the same worker (MissionClosedLoop.AReusedRunnerFliesASeedAsAFreshOne)
+    goal_ = Goal{};
+    last_uav_detection_.setZero();
+    has_uav_detection_ = false;
+    balloon_est_.setZero();
+    burst_dir_ = Eigen::Vector3d::UnitX();
+    balloon_ok_ = false;
+    balloon_seen_s_ = -1e9;
     balloon_idx_ = -1;
     balloon_clock_ = 0;
+    last_ref_.setZero();
+    last_ref_v_.setZero();
+    vel_sq_.setZero();
+    vel_n_ = 0;
+    last_solve_us_ = 0;
+    search_origin_ = 0;
     finished_ = false;
     ready_ = true;
     fsm_.dispatch(Event::START_MISSION, ctx_);

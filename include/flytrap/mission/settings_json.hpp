@@ -85,6 +85,7 @@ void visit_mission_settings(IO& io, MissionSettings& m) {
     io.field("ref_accel_intercept", g.ref_accel_intercept);
     io.field("break_away_time", g.break_away_time);
     io.field("break_away_drop", g.break_away_drop);
+    io.field("lost_sink_speed", g.lost_sink_speed);
   });
   io.object("search", [&] {
     auto& s = m.search;
