@@ -250,8 +250,10 @@ MissionSettings intercept_settings() {
 // 1-12 catch; seed 2 within its first attempt at 1.75 m/s; re-checked with the follow pose's
 // sink, sixteenth session, `--trials 12 --target-speed 8 --wind light --duration 150
 // --strategy intercept --end-at-catch`: 8 of 12 catch, none collides, seed 2 misses twice,
-// seed 3 catches on its first attempt at 0.61 m/s)
-constexpr std::uint64_t kSeedIntercept8 = 3;
+// seed 3 catches on its first attempt at 0.61 m/s; re-checked with the sink's 5 m clearance,
+// seventeenth session: 5 of 12 catch, none collides, seed 2 catches on its second attempt at
+// 0.51 m/s, seed 3 misses once)
+constexpr std::uint64_t kSeedIntercept8 = 2;
 }  // namespace
 
 // Measured: ~30-50 % of 8 m/s light-wind trials end in a catch within the 110 s ball time (see
@@ -295,7 +297,7 @@ TEST(MissionClosedLoop, InterceptSameSeedSameResult) {
   b->run();
   ASSERT_NE(a->intercept(), nullptr);
   // the figure eight was learned: the first attempt flew plans on it (the learner's last fit,
-  // at the catch, need not be accepted: with seed 3 it is not)
+  // at the catch, need not be accepted: with seed 3 and the sixteenth session's code it was not)
   ASSERT_FALSE(a->result().attempt_log.empty());
   EXPECT_GE(a->result().attempt_log.front().plan_stats.plans, 1);
   EXPECT_EQ(a->result().attempts, b->result().attempts);

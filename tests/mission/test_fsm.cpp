@@ -318,15 +318,17 @@ TEST(GuidanceTest, FollowShortRangeFeedsForwardNoVerticalAccelerationAndHoldsWhe
 TEST(GuidanceTest, FollowShortRangeSinksWhenBothTracksAreLost) {
   // Chase 8 m/s light seed 342 (fifteenth session): both tracks lost for 2.6 s right under a
   // target descending at 0.8-1.5 m/s; the vehicle held its altitude and the target came down
-  // onto it. With lost_sink_speed the follow pose sinks at that rate towards min_altitude + 1 m.
+  // onto it. With lost_sink_speed the follow pose sinks at that rate towards follow_floor().
   GuidanceSettings gs;
   gs.lost_sink_speed = 1.5;
+  gs.lost_sink_clearance = 1e3;  // all the way to the floor (the clearance: the next test)
   const GuidanceRig rig(gs);
   GuidanceInput in;
   in.position = {30, 20, 9.0};
   in.velocity = {6, 1, 0.8};  // still climbing out of a missed pass
   in.target.valid = false;
   in.target.position = {31, 20, 14.0};
+  in.target.age_s = 0.6;  // lost a moment ago
   in.ball.valid = false;
   const Goal lost = rig.g.follow_short_range(in);
   EXPECT_DOUBLE_EQ(lost.position.z(), gs.min_altitude + 1.0);
@@ -352,6 +354,30 @@ TEST(GuidanceTest, FollowShortRangeSinksWhenBothTracksAreLost) {
   EXPECT_LT(z_after_2s, 9.0 - 2.0);  // 9 m less about 2.6 m: it sinks, it does not hold
   EXPECT_GT(lowest, gs.min_altitude + 1.0 - 0.1);
   EXPECT_NEAR(r.position().z(), gs.min_altitude + 1.0, 0.1);
+}
+
+TEST(GuidanceTest, FollowShortRangeSinksOnlyToTheClearanceUnderTheLostTarget) {
+  // lost_sink_clearance: the sink stops that far under the lost target's coasted height
+  GuidanceSettings gs;
+  gs.lost_sink_speed = 1.5;
+  gs.lost_sink_clearance = 3.0;
+  const GuidanceRig rig(gs);
+  GuidanceInput in;
+  in.velocity = {6, 1, 0.0};
+  in.target.age_s = 0.6;  // lost a moment ago
+  in.target.position = {31, 20, 14.0};
+  in.position = {30, 20, 12.5};  // 1.5 m under it: sinks to 3 m under it
+  Goal g = rig.g.follow_short_range(in);
+  EXPECT_DOUBLE_EQ(g.position.z(), 11.0);
+  EXPECT_DOUBLE_EQ(g.max_vertical_speed, 1.5);
+  in.position.z() = 10.0;  // already 4 m under it: holds (never climbs while both are lost)
+  EXPECT_DOUBLE_EQ(rig.g.follow_short_range(in).position.z(), 10.0);
+  in.target.position.z() = 12.0;  // the coasted target descends: the goal goes down with it
+  EXPECT_DOUBLE_EQ(rig.g.follow_short_range(in).position.z(), 9.0);
+  in.target.position.z() = 4.0;  // never under the floor
+  EXPECT_DOUBLE_EQ(rig.g.follow_short_range(in).position.z(), gs.follow_floor());
+  in.target = TrackEstimate{};  // a track never started: to the floor
+  EXPECT_DOUBLE_EQ(rig.g.follow_short_range(in).position.z(), gs.follow_floor());
 }
 
 TEST(GuidanceTest, FollowShortRangeMovesVerticallyWithTheBallNotWithALostTargetTrack) {

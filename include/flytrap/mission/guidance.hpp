@@ -233,12 +233,21 @@ struct GuidanceSettings {
   // acceleration) it kept rising and the target sank onto it (15 of 75 catches at 5 m/s calm).
   double break_away_time = 1.5;  ///< DELIVER first brakes and sinks for this long [s]
   double break_away_drop = 3.0;  ///< ... its goal this far under the vehicle [m]
-  /// FOLLOW_SHORT_RANGE with both tracks lost: sink at up to this rate towards `min_altitude`
-  /// + 1 m while coasting on horizontally (0: hold the altitude). The target is above the
-  /// vehicle whenever it follows, and out of view above it descended onto a vehicle that held
-  /// (sixteenth session: collisions before the catch 9 -> 2 in the 1800-trial grid, catches
-  /// 1260 -> 1221, all of the loss at 5 m/s; docs/results.md).
+  /// FOLLOW_SHORT_RANGE with both tracks lost: sink at up to this rate while coasting on
+  /// horizontally (0: hold the altitude). The target is above the vehicle whenever it follows,
+  /// and out of view above it descended onto a vehicle that held (sixteenth session: collisions
+  /// before the catch 9 -> 2 in the 1800-trial grid). The same rate also caps climbing while
+  /// both tracks are lost (the goal is below, so it only slows a vehicle that was climbing).
   double lost_sink_speed = 1.5;  ///< [m/s]
+  /// ... down to this far under the lost target's coasted height, and no lower than
+  /// follow_floor() (a vehicle already farther below holds its altitude). Sinking all the way
+  /// to the floor cost 44 of 600 catches at 5 m/s; 5 m gives back 32 of them (seventeenth
+  /// session, docs/results.md). 1e3: always to the floor.
+  double lost_sink_clearance = 5.0;  ///< [m]
+
+  /// The lowest height the follow and catch goals aim for: `min_altitude` plus a metre for the
+  /// reference's overshoot (the geofence box's floor is `min_altitude` itself).
+  [[nodiscard]] double follow_floor() const { return min_altitude + 1.0; }
 
   /// Positive speeds, lengths, times and accelerations (break_away_* in [0, 10]); the catch
   /// plan's time window ordered.
@@ -273,7 +282,8 @@ struct GuidanceSettings {
          check_positive(ref_accel_intercept, "ref_accel_intercept"),
          check_in_range(break_away_time, 0.0, 10.0, "break_away_time"),
          check_in_range(break_away_drop, 0.0, 10.0, "break_away_drop"),
-         check_in_range(lost_sink_speed, 0.0, 4.0, "lost_sink_speed")});
+         check_in_range(lost_sink_speed, 0.0, 4.0, "lost_sink_speed"),
+         check_in_range(lost_sink_clearance, 0.0, 1e3, "lost_sink_clearance")});
   }
 };
 
@@ -523,7 +533,7 @@ class ChaseStrategy final : public CatchStrategy {
     plan.tick.now_s = in.time_s;
     plan.tick.ball_age_s = tau_b;
     plan.tick.gripper_height = s.gripper_height;
-    plan.tick.min_z = s.min_altitude + 1.0;
+    plan.tick.min_z = s.follow_floor();
     plan.tick.target_accel = in.target.valid ? in.target.acceleration : Eigen::Vector3d::Zero();
     Goal g;
     preview(&plan, 0.0, g.position, g.velocity, g.acceleration);
@@ -644,7 +654,9 @@ class Guidance {
       g.position = in.position;
       g.velocity = Eigen::Vector3d(in.velocity.x(), in.velocity.y(), 0.0);
       if (s_.lost_sink_speed > 0.0) {
-        g.position.z() = std::min(in.position.z(), s_.min_altitude + 1.0);
+        const bool started = in.target.age_s < 1e6;  // a track never started: down to the floor
+        const double under_target = started ? in.target.position.z() - s_.lost_sink_clearance : -1e9;
+        g.position.z() = std::min(in.position.z(), std::max(s_.follow_floor(), under_target));
         g.max_vertical_speed = s_.lost_sink_speed;
       }
       g.yaw = in.yaw;

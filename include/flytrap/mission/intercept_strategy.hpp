@@ -160,7 +160,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
       acc.setZero();
     }
     g.position = pos + vel * s_.lead_time + correction_;
-    g.position.z() = std::max(g.position.z(), s.min_altitude + 1.0);
+    g.position.z() = std::max(g.position.z(), s.follow_floor());
     g.velocity = vel;
     g.acceleration = acc;
     const Eigen::Vector3d dir = horizontal_direction(p.ball_velocity, in.target.position - in.position);

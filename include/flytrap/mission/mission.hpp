@@ -396,13 +396,15 @@ class MissionRunner {
                                           Eigen::Quaterniond(x0.rotation), iu);
         !r)
       return r;
-    own_p_ = x0.position;
-    own_v_.setZero();
-    own_R_ = x0.rotation;
-    own_yaw_ = x0.yaw;
-    cmd_ = sim::Command{};
-    cmd_.gimbal.yaw = x0.yaw;
-    reference_.reset(0.0, own_p_, own_v_, own_yaw_);
+    // everything a trial changes, at once: a runner reused for the next trial must fly it as a
+    // fresh one (a hand-kept reset list once missed the last UAV detection, and a seed's result
+    // depended on the seed flown before it on the same campaign worker)
+    st_ = TrialState{};
+    st_.own_p = x0.position;
+    st_.own_R = x0.rotation;
+    st_.own_yaw = x0.yaw;
+    st_.cmd.gimbal.yaw = x0.yaw;
+    reference_.reset(0.0, st_.own_p, st_.own_v, st_.own_yaw);
     result_ = TrialResult{};
     result_.seed = sc.seed;
     result_.balloons_total = static_cast<int>(world_.balloons().size());
@@ -411,31 +413,6 @@ class MissionRunner {
     solve_times_.clear();
     solve_times_.reserve(static_cast<std::size_t>(sc.duration * ms.control_rate) + 16);
     log_every_ = ms.log_rate > 0 ? std::max(1L, std::lround(ms.control_rate / ms.log_rate)) : 0;
-    tick_ = 0;
-    rtk_accepted_ = rtk_gated_mark_ = 0;
-    state_entry_s_ = 0;
-    search_clock_ = 0;
-    plan_ = CatchPlan{};
-    // everything a trial leaves behind: a runner reused for the next trial (the app's campaign
-    // workers) must fly it exactly as a fresh one. The last trial's last UAV detection (the
-    // gimbal's and FOLLOW_LONG_RANGE's fallback) was left, and a seed's result depended on the
-    // seed flown before it on the same worker (MissionClosedLoop.AReusedRunnerFliesASeedAsAFreshOne)
-    goal_ = Goal{};
-    last_uav_detection_.setZero();
-    has_uav_detection_ = false;
-    balloon_est_.setZero();
-    burst_dir_ = Eigen::Vector3d::UnitX();
-    balloon_ok_ = false;
-    balloon_seen_s_ = -1e9;
-    balloon_idx_ = -1;
-    balloon_clock_ = 0;
-    last_ref_.setZero();
-    last_ref_v_.setZero();
-    vel_sq_.setZero();
-    vel_n_ = 0;
-    last_solve_us_ = 0;
-    search_origin_ = 0;
-    finished_ = false;
     ready_ = true;
     fsm_.dispatch(Event::START_MISSION, ctx_);
     on_state_entry();
@@ -445,13 +422,13 @@ class MissionRunner {
 
   /// One control tick. Returns false once the trial is over.
   bool step() {
-    if (!ready_ || finished_) return false;
-    if (Result r = world_.step(dt_, cmd_); !r) return end(std::string("world: ") + r.message.c_str());
+    if (!ready_ || st_.finished) return false;
+    if (Result r = world_.step(dt_, st_.cmd); !r) return end(std::string("world: ") + r.message.c_str());
     const double t = world_.time();
     ctx_.time_s = t;
     const sim::StepOutput& out = world_.outputs();
     update_own_state(out);
-    if (!own_p_.allFinite() || !own_v_.allFinite()) return end("own-state estimate is not finite");
+    if (!st_.own_p.allFinite() || !st_.own_v.allFinite()) return end("own-state estimate is not finite");
     process_frames(out);
     const sim::Events& ev = out.events;
     if (ev.successful_catch) {
@@ -472,10 +449,10 @@ class MissionRunner {
     if (wall_.elapsed_s() > ms_.max_wall_s) return end("wall-clock budget exceeded (no progress)");
     if (world_.interceptor().on_ground && t > 30.0 && fsm_.state() != State::LAND)
       return end("vehicle on the ground outside LAND (crashed or stuck)");
-    if ((tick_ % replan_every_) == 0) replan(t);
+    if ((st_.tick % replan_every_) == 0) replan(t);
     control(t);
     record(t);
-    ++tick_;
+    ++st_.tick;
     return true;
   }
 
@@ -484,7 +461,7 @@ class MissionRunner {
   const TrialResult& run(Progress&& progress) {
     const long every = ms_.progress_rate > 0 ? std::max(1L, std::lround(ms_.control_rate / ms_.progress_rate)) : 0;
     while (step())
-      if (every > 0 && tick_ % every == 0) progress(*this);
+      if (every > 0 && st_.tick % every == 0) progress(*this);
     return result_;
   }
   const TrialResult& run() {
@@ -503,7 +480,7 @@ class MissionRunner {
     return (world_.ball().position - world_.gripper_center()).norm();
   }
   [[nodiscard]] const MissionSettings& settings() const { return ms_; }
-  [[nodiscard]] bool finished() const { return finished_; }
+  [[nodiscard]] bool finished() const { return st_.finished; }
   /// The target keep-out as set up from the scenario (hull, body, cage) and the settings.
   [[nodiscard]] const TargetKeepOut& keepout() const { return keepout_; }
   /// The intercept strategy (null unless settings.strategy == Intercept).
@@ -514,10 +491,10 @@ class MissionRunner {
   void update_own_state(const sim::StepOutput& out) {
     const auto& x = world_.interceptor();
     if (ms_.use_true_state) {
-      own_p_ = x.position;
-      own_v_ = x.velocity;
-      own_R_ = x.rotation;
-      own_yaw_ = x.yaw;
+      st_.own_p = x.position;
+      st_.own_v = x.velocity;
+      st_.own_R = x.rotation;
+      st_.own_yaw = x.yaw;
       return;
     }
     // interleave the sensors by arrival time
@@ -534,7 +511,7 @@ class MissionRunner {
       while (is < out.sonar.size() && out.sonar[is].arrival <= upto + 1e-9) {
         if (out.sonar[is].valid) {
           // sonar measures along body -z: convert to altitude with the estimated tilt
-          const double c = std::max(0.5, own_R_(2, 2));
+          const double c = std::max(0.5, st_.own_R(2, 2));
           estimator_->update_sonar({Stamp(out.sonar[is].arrival), out.sonar[is].range * c});
         }
         ++is;
@@ -547,12 +524,12 @@ class MissionRunner {
     flush(out.t_end + 1.0);
     // watchdog: a filter that rejects every RTK fix has diverged (e.g. after a hard touch-down);
     // restart it from the latest fix and VIO velocity, keeping its attitude
-    const auto& st = estimator_->stats();
-    if (st.rtk.accepted != rtk_accepted_) {
-      rtk_accepted_ = st.rtk.accepted;
-      rtk_gated_mark_ = st.rtk.gated;
-    } else if (st.rtk.gated - rtk_gated_mark_ >= 5 && !out.rtk.empty()) {
-      const Eigen::Vector3d v0 = out.vio.empty() ? own_v_ : out.vio.back().velocity;
+    const auto& rtk = estimator_->stats().rtk;
+    if (rtk.accepted != st_.rtk_accepted) {
+      st_.rtk_accepted = rtk.accepted;
+      st_.rtk_gated_mark = rtk.gated;
+    } else if (rtk.gated - st_.rtk_gated_mark >= 5 && !out.rtk.empty()) {
+      const Eigen::Vector3d v0 = out.vio.empty() ? st_.own_v : out.vio.back().velocity;
       const est::Odometry o = estimator_->odometry();
       est::InitialUncertainty iu;
       iu.position = 0.1;
@@ -561,14 +538,14 @@ class MissionRunner {
       iu.yaw = 0.1;
       estimator_->initialize(Stamp(out.imu.empty() ? out.t_end : out.imu.back().arrival), out.rtk.back().position, v0,
                              o.orientation, iu, o.accel_bias, o.gyro_bias);
-      rtk_gated_mark_ = st.rtk.gated;
+      st_.rtk_gated_mark = rtk.gated;
       ++result_.estimator_restarts;
     }
     const est::Odometry o = estimator_->odometry();
-    own_p_ = o.position;
-    own_v_ = o.velocity;
-    own_R_ = o.orientation.toRotationMatrix();
-    own_yaw_ = std::atan2(own_R_(1, 0), own_R_(0, 0));
+    st_.own_p = o.position;
+    st_.own_v = o.velocity;
+    st_.own_R = o.orientation.toRotationMatrix();
+    st_.own_yaw = std::atan2(st_.own_R(1, 0), st_.own_R(0, 0));
     // on the pad the ground holds the vehicle: the estimator keeps it by the sensors
   }
 
@@ -576,11 +553,11 @@ class MissionRunner {
   void process_frames(const sim::StepOutput& out) {
     const double t = world_.time();
     const auto& K = world_.camera();
-    const Eigen::Vector3d cam_now = own_p_ + own_R_ * sc_.camera.offset_body;
+    const Eigen::Vector3d cam_now = st_.own_p + st_.own_R * sc_.camera.offset_body;
     for (const sim::DetectionFrame& f : out.frames) {
       ++result_.frames;
       // camera position at capture from the current estimate, moved back by the latency
-      const Eigen::Vector3d cam = cam_now - own_v_ * (t - f.stamp);
+      const Eigen::Vector3d cam = cam_now - st_.own_v * (t - f.stamp);
       FrameResult fr;
       fr.detector = f.kind == sim::DetectorKind::LongRange ? FrameResult::Detector::LongRange
                                                             : FrameResult::Detector::ShortRange;
@@ -625,14 +602,14 @@ class MissionRunner {
           const double c = cost_to(be);
           if (c < cost_ball) { cost_ball = c; best_ball = &d; rb = r; }
         } else if (d.object_class == sim::ObjectClass::Balloon) {
-          const double c = balloon_ok_ ? (r.position - balloon_est_).norm() : 1.0 - d.confidence;
+          const double c = st_.balloon_ok ? (r.position - st_.balloon_est).norm() : 1.0 - d.confidence;
           if (c < cost_balloon) { cost_balloon = c; best_balloon = &d; rl = r; }
         }
       }
       if (best_uav != nullptr) {
         fr.uav = true;
-        last_uav_detection_ = ru.position;
-        has_uav_detection_ = true;
+        st_.last_uav_detection = ru.position;
+        st_.has_uav_detection = true;
         // point detections feed the filter only when it has nothing better
         if (ru.ranged || !te.valid || te.position_sigma > 2.0) {
           if (target_.update(f.stamp, ru.position, ru.covariance)) ++result_.detections_used;
@@ -650,13 +627,13 @@ class MissionRunner {
       // ranges z best; close up the box is clipped)
       if (best_balloon != nullptr && rl.ranged) {
         const double gate = ms_.guidance.balloon_gate + 0.25 * (rl.position - cam).norm();
-        const bool stale = fsm_.state() == State::SEARCH_BALLOONS && t - balloon_seen_s_ > 0.5;
-        if (!balloon_ok_ || stale || cost_balloon <= gate) {
+        const bool stale = fsm_.state() == State::SEARCH_BALLOONS && t - st_.balloon_seen_s > 0.5;
+        if (!st_.balloon_ok || stale || cost_balloon <= gate) {
           fr.balloon = true;
           if (fsm_.state() != State::BURST_BALLOON)
-            balloon_est_ = balloon_ok_ && !stale ? Eigen::Vector3d(0.7 * balloon_est_ + 0.3 * rl.position) : rl.position;
-          balloon_ok_ = true;
-          balloon_seen_s_ = t;
+            st_.balloon_est = st_.balloon_ok && !stale ? Eigen::Vector3d(0.7 * st_.balloon_est + 0.3 * rl.position) : rl.position;
+          st_.balloon_ok = true;
+          st_.balloon_seen_s = t;
         }
       }
       const EventBatch b = events_.push(fr);
@@ -685,7 +662,7 @@ class MissionRunner {
   }
 
   void on_state_entry() {
-    state_entry_s_ = world_.time();
+    st_.state_entry_s = world_.time();
     const State s = fsm_.state();
     // The guard `catch_feasible` is computed by housekeeping_events() in FOLLOW_SHORT_RANGE only.
     // A value from an earlier stay (or the context's default) must not let a detector's
@@ -696,26 +673,26 @@ class MissionRunner {
                                                        : FrameResult::Detector::ShortRange);
     if (s == State::CATCH_BALL) {
       GuidanceInput in = guidance_input(world_.time());
-      guidance_->strategy().begin(in, guidance_->settings(), plan_);
+      guidance_->strategy().begin(in, guidance_->settings(), st_.plan);
       AttemptRecord a;
       a.start_s = world_.time();
-      a.start_track_error = (last_ref_ - world_.interceptor().position).norm();
+      a.start_track_error = (st_.last_ref - world_.interceptor().position).norm();
       a.start_rel_speed = (in.velocity - in.target.velocity).norm();
       a.start_target_accel = in.target.acceleration.head<2>().norm();
       const Eigen::Vector3d ve = ball_velocity_error(world_.time());
       a.vel_start_along = ve.x();
       a.vel_start_cross = ve.y();
       a.vel_start_vertical = ve.z();
-      vel_sq_.setZero();
-      vel_n_ = 0;
+      st_.vel_sq.setZero();
+      st_.vel_n = 0;
       result_.attempt_log.push_back(a);
     }
-    if (s == State::SEARCH) search_origin_ = search_clock_;
-    if (s == State::SEARCH_BALLOONS) balloon_ok_ = false;
+    if (s == State::SEARCH) st_.search_origin = st_.search_clock;
+    if (s == State::SEARCH_BALLOONS) st_.balloon_ok = false;
     if (s == State::APPROACH_BALLOON || s == State::BURST_BALLOON) {
-      Eigen::Vector3d d = balloon_est_ - own_p_;
+      Eigen::Vector3d d = st_.balloon_est - st_.own_p;
       d.z() = 0;
-      burst_dir_ = d.norm() > 1e-6 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::UnitX();
+      st_.burst_dir = d.norm() > 1e-6 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::UnitX();
     }
   }
 
@@ -731,8 +708,8 @@ class MissionRunner {
 
   void housekeeping_events(double t) {
     const State s = fsm_.state();
-    const double in_state = t - state_entry_s_;
-    if (s == State::TAKE_OFF && std::abs(own_p_.z() - ms_.search.altitude) < ms_.takeoff_altitude_tolerance &&
+    const double in_state = t - st_.state_entry_s;
+    if (s == State::TAKE_OFF && std::abs(st_.own_p.z() - ms_.search.altitude) < ms_.takeoff_altitude_tolerance &&
         in_state > 1.0)
       dispatch(Event::TAKE_OFF_DONE);
     if (!ctx_.ball_task_done && t >= ctx_.ball_deadline_s &&
@@ -762,9 +739,9 @@ class MissionRunner {
       a.max_target_accel = std::max(a.max_target_accel, world_.target().acceleration.head<2>().norm());
       const Eigen::Vector3d ve = ball_velocity_error(t);
       if (ve.allFinite()) {
-        vel_sq_ += ve.cwiseAbs2();
-        ++vel_n_;
-        const Eigen::Vector3d rms = (vel_sq_ / vel_n_).cwiseSqrt();
+        st_.vel_sq += ve.cwiseAbs2();
+        ++st_.vel_n;
+        const Eigen::Vector3d rms = (st_.vel_sq / st_.vel_n).cwiseSqrt();
         a.vel_rms_along = rms.x();
         a.vel_rms_cross = rms.y();
         a.vel_rms_vertical = rms.z();
@@ -790,13 +767,13 @@ class MissionRunner {
         a.vel_along = ve.x();  // ball_velocity_error is in the frame already
         a.vel_cross = ve.y();
         a.vel_vertical = ve.z();
-        put(a.track_along, a.track_cross, a.track_vertical, last_ref_ - world_.interceptor().position);
+        put(a.track_along, a.track_cross, a.track_vertical, st_.last_ref - world_.interceptor().position);
         put(a.plan_along, a.plan_cross, a.plan_vertical,
-            goal_.position + ms_.guidance.gripper_height * Eigen::Vector3d::UnitZ() - be.position);
-        put(a.lag_along, a.lag_cross, a.lag_vertical, last_ref_ - goal_.position);
+            st_.goal.position + ms_.guidance.gripper_height * Eigen::Vector3d::UnitZ() - be.position);
+        put(a.lag_along, a.lag_cross, a.lag_vertical, st_.last_ref - st_.goal.position);
       }
       const GuidanceInput in = guidance_input(t);
-      const PlanEnd end = guidance_->strategy().finished(in, guidance_->settings(), plan_);
+      const PlanEnd end = guidance_->strategy().finished(in, guidance_->settings(), st_.plan);
       if (end != PlanEnd::Running) {
         a.end = end;
         dispatch(Event::CATCH_MISSED);
@@ -804,8 +781,8 @@ class MissionRunner {
     }
     if (s == State::SEARCH_BALLOONS && ctx_.balloons_left <= 0) dispatch(Event::ALL_BALLOONS_DONE);
     if (s == State::APPROACH_BALLOON) {
-      const Goal g = guidance_->approach_balloon(guidance_input(t), balloon_est_);
-      if ((g.position - own_p_).norm() < 0.3 && own_v_.norm() < 0.6) dispatch(Event::APPROACH_DONE);
+      const Goal g = guidance_->approach_balloon(guidance_input(t), st_.balloon_est);
+      if ((g.position - st_.own_p).norm() < 0.3 && st_.own_v.norm() < 0.6) dispatch(Event::APPROACH_DONE);
       else if (in_state > 40.0) dispatch(Event::BALLOON_LOST);
     }
     if (s == State::BURST_BALLOON && in_state > 2.0 * ms_.guidance.balloon_standoff / ms_.guidance.balloon_pass_speed + 2.0)
@@ -830,10 +807,10 @@ class MissionRunner {
   GuidanceInput guidance_input(double t) const {
     GuidanceInput in;
     in.time_s = t;
-    in.state_time_s = t - state_entry_s_;
-    in.position = own_p_;
-    in.velocity = own_v_;
-    in.yaw = own_yaw_;
+    in.state_time_s = t - st_.state_entry_s;
+    in.position = st_.own_p;
+    in.velocity = st_.own_v;
+    in.yaw = st_.own_yaw;
     in.target = target_.estimate(t);
     in.ball = ball_estimate(t);
     return in;
@@ -849,21 +826,21 @@ class MissionRunner {
     switch (s) {
       case State::START_STATE:
       case State::DONE:
-        g.position = own_p_;
+        g.position = st_.own_p;
         g.max_speed = 0.1;
         g.control = ControlProfile::Smooth;
         break;
       case State::TAKE_OFF: g = guidance_->take_off(in, pad); break;
-      case State::SEARCH: g = guidance_->search(in, search_clock_); break;
+      case State::SEARCH: g = guidance_->search(in, st_.search_clock); break;
       case State::FOLLOW_LONG_RANGE:
-        g = guidance_->follow_long_range(in, has_uav_detection_ ? last_uav_detection_ : search_.centre());
+        g = guidance_->follow_long_range(in, st_.has_uav_detection ? st_.last_uav_detection : search_.centre());
         break;
       case State::FOLLOW_SHORT_RANGE: g = guidance_->follow_short_range(in); break;
-      case State::CATCH_BALL: g = guidance_->strategy().goal(in, guidance_->settings(), plan_); break;
+      case State::CATCH_BALL: g = guidance_->strategy().goal(in, guidance_->settings(), st_.plan); break;
       case State::DELIVER: g = guidance_->deliver(in, zone); break;
-      case State::SEARCH_BALLOONS: g = guidance_->search_balloons(in, arena_, balloon_clock_); break;
-      case State::APPROACH_BALLOON: g = guidance_->approach_balloon(in, balloon_est_); break;
-      case State::BURST_BALLOON: g = guidance_->burst_balloon(in, balloon_est_, burst_dir_); break;
+      case State::SEARCH_BALLOONS: g = guidance_->search_balloons(in, arena_, st_.balloon_clock); break;
+      case State::APPROACH_BALLOON: g = guidance_->approach_balloon(in, st_.balloon_est); break;
+      case State::BURST_BALLOON: g = guidance_->burst_balloon(in, st_.balloon_est, st_.burst_dir); break;
       case State::LAND: g = guidance_->land(in, world_.ball_caught() ? zone : pad); break;
     }
     // after balloons, LAND transits to the spot at the balloon cruise altitude, above every pole
@@ -879,34 +856,34 @@ class MissionRunner {
     // ball caught: the catch leaves the vehicle under the target, rising into the ball (without
     // it, 15 of 75 catches at 5 m/s calm hit the target in the first second of DELIVER)
     // (never within 1 m of min_altitude, also in LAND: TargetKeepOut::Settings::min_altitude)
-    const double top = keepout_.ceiling(t, in.target, own_p_, g.box_min.z(), s == State::CATCH_BALL ? &in.ball : nullptr);
+    const double top = keepout_.ceiling(t, in.target, st_.own_p, g.box_min.z(), s == State::CATCH_BALL ? &in.ball : nullptr);
     g.box_max.z() = std::min(g.box_max.z(), top);
     g.position = g.position.cwiseMax(g.box_min).cwiseMin(g.box_max);
-    goal_ = g;
-    if (s == State::SEARCH) search_clock_ += replan_every_ * dt_;
-    if (s == State::SEARCH_BALLOONS) balloon_clock_ += replan_every_ * dt_;
+    st_.goal = g;
+    if (s == State::SEARCH) st_.search_clock += replan_every_ * dt_;
+    if (s == State::SEARCH_BALLOONS) st_.balloon_clock += replan_every_ * dt_;
   }
 
   void control(double t) {
     const StateProfile prof = fsm_.profile();
-    reference_.update(t, dt_, goal_, ms_.horizon, 0.05);
+    reference_.update(t, dt_, st_.goal, ms_.horizon, 0.05);
     const ReferenceSampleM r = reference_.sample(t);
     Stopwatch sw;
     detail::AttitudeSetpoint u;
     if (ms_.controller == ControllerKind::Nmpc) {
-      nmpc_->set_weights(goal_.control == ControlProfile::Aggressive ? nmpc::WeightPreset::Aggressive
+      nmpc_->set_weights(st_.goal.control == ControlProfile::Aggressive ? nmpc::WeightPreset::Aggressive
                                                                      : nmpc::WeightPreset::Gentle);
       // soft bounds: under the goal box's top (keep-out ceiling or geofence), inside the
       // geofence horizontally (validated weight and margin, finite box: this cannot fail)
       const double gm = sc_.arena.geofence_margin + ms_.nmpc_geofence_margin;
       (void)nmpc_->set_position_bounds(Eigen::Vector3d(gm, gm, -INFINITY),
-                                       Eigen::Vector3d(sc_.arena.size.x() - gm, sc_.arena.size.y() - gm, goal_.box_max.z()),
+                                       Eigen::Vector3d(sc_.arena.size.x() - gm, sc_.arena.size.y() - gm, st_.goal.box_max.z()),
                                        ms_.nmpc_bounds_weight);
       nmpc::Odometry z;
       z.t = t;
-      z.p = own_p_;
-      z.v = own_v_;
-      z.rpy = euler_from_rotation(own_R_);
+      z.p = st_.own_p;
+      z.v = st_.own_v;
+      z.rpy = euler_from_rotation(st_.own_R);
       const nmpc::NmpcOutput& o = nmpc_->step(z, NmpcReference{&reference_}, t);
       if (o.safe_command || !usable(o.status)) ++result_.controller_failures;
       u.roll = o.command.roll;
@@ -915,56 +892,56 @@ class MissionRunner {
       u.thrust = o.command.thrust;
       if (world_.ball_caught()) u.thrust *= (sc_.interceptor.mass + sc_.ball.mass) / sc_.interceptor.mass;
     } else {
-      u = controller_.update(dt_, own_p_, own_v_, own_yaw_, r.p, r.v, r.a, r.yaw, goal_.control);
+      u = controller_.update(dt_, st_.own_p, st_.own_v, st_.own_yaw, r.p, r.v, r.a, r.yaw, st_.goal.control);
     }
     const double us = sw.elapsed_us();
     solve_times_.push_back(static_cast<float>(us));
     ++result_.controller_calls;
-    cmd_.attitude.roll = u.roll;
-    cmd_.attitude.pitch = u.pitch;
-    cmd_.attitude.yaw_rate = u.yaw_rate;
-    cmd_.attitude.thrust = u.thrust;
+    st_.cmd.attitude.roll = u.roll;
+    st_.cmd.attitude.pitch = u.pitch;
+    st_.cmd.attitude.yaw_rate = u.yaw_rate;
+    st_.cmd.attitude.thrust = u.thrust;
     if (fsm_.state() == State::START_STATE || fsm_.state() == State::DONE ||
-        (fsm_.state() == State::LAND && world_.interceptor().on_ground && t - state_entry_s_ > 0.5)) {
-      cmd_.attitude = sim::AttitudeCommand{};
+        (fsm_.state() == State::LAND && world_.interceptor().on_ground && t - st_.state_entry_s > 0.5)) {
+      st_.cmd.attitude = sim::AttitudeCommand{};
     }
     if (world_.ball_caught()) controller_.set_mass(sc_.interceptor.mass + sc_.ball.mass);
-    cmd_.long_range_detector = prof.long_range_detector;
-    cmd_.short_range_detector = prof.short_range_detector;
+    st_.cmd.long_range_detector = prof.long_range_detector;
+    st_.cmd.short_range_detector = prof.short_range_detector;
     // gimbal (adapter): point at what the state needs
-    const Eigen::Vector3d cam = own_p_ + own_R_ * sc_.camera.offset_body;
+    const Eigen::Vector3d cam = st_.own_p + st_.own_R * sc_.camera.offset_body;
     const TrackEstimate te = target_.estimate(t), be = ball_estimate(t);
     switch (prof.gimbal) {
       case GimbalMode::SearchUp: {
         const Eigen::Vector3d c = arena_.centre();
-        cmd_.gimbal.yaw = std::atan2(c.y() - own_p_.y(), c.x() - own_p_.x());
-        cmd_.gimbal.elevation = search_.camera_pitch_up_rad();
+        st_.cmd.gimbal.yaw = std::atan2(c.y() - st_.own_p.y(), c.x() - st_.own_p.x());
+        st_.cmd.gimbal.elevation = search_.camera_pitch_up_rad();
         break;
       }
       case GimbalMode::TrackTarget:
-        if (te.valid) cmd_.gimbal = point_gimbal_at(cam, 0.5 * (te.position + ball_or_target({.target = te, .ball = be}, ms_.guidance).position));
-        else if (has_uav_detection_) cmd_.gimbal = point_gimbal_at(cam, last_uav_detection_);
+        if (te.valid) st_.cmd.gimbal = point_gimbal_at(cam, 0.5 * (te.position + ball_or_target({.target = te, .ball = be}, ms_.guidance).position));
+        else if (st_.has_uav_detection) st_.cmd.gimbal = point_gimbal_at(cam, st_.last_uav_detection);
         break;
       case GimbalMode::TrackBall:
-        if (be.valid) cmd_.gimbal = point_gimbal_at(cam, be.position);
-        else if (te.valid) cmd_.gimbal = point_gimbal_at(cam, te.position);
+        if (be.valid) st_.cmd.gimbal = point_gimbal_at(cam, be.position);
+        else if (te.valid) st_.cmd.gimbal = point_gimbal_at(cam, te.position);
         break;
       case GimbalMode::LookDown:
-        cmd_.gimbal.yaw = own_yaw_;
-        cmd_.gimbal.elevation = -0.35;
-        if (balloon_ok_ && fsm_.state() != State::SEARCH_BALLOONS) cmd_.gimbal = point_gimbal_at(cam, balloon_est_);
+        st_.cmd.gimbal.yaw = st_.own_yaw;
+        st_.cmd.gimbal.elevation = -0.35;
+        if (st_.balloon_ok && fsm_.state() != State::SEARCH_BALLOONS) st_.cmd.gimbal = point_gimbal_at(cam, st_.balloon_est);
         break;
       case GimbalMode::Stowed:
-        cmd_.gimbal.yaw = own_yaw_;
-        cmd_.gimbal.elevation = 0.0;
+        st_.cmd.gimbal.yaw = st_.own_yaw;
+        st_.cmd.gimbal.elevation = 0.0;
         break;
     }
-    cmd_.gimbal.roll = 0.0;
-    last_ref_ = r.p;
-    last_ref_v_ = r.v;
-    last_solve_us_ = us;
-    if (balloon_ok_ && t - balloon_seen_s_ > 3.0 && fsm_.state() == State::APPROACH_BALLOON) {
-      balloon_ok_ = false;
+    st_.cmd.gimbal.roll = 0.0;
+    st_.last_ref = r.p;
+    st_.last_ref_v = r.v;
+    st_.last_solve_us = us;
+    if (st_.balloon_ok && t - st_.balloon_seen_s > 3.0 && fsm_.state() == State::APPROACH_BALLOON) {
+      st_.balloon_ok = false;
       dispatch(Event::BALLOON_LOST);
     }
   }
@@ -974,17 +951,17 @@ class MissionRunner {
     const sim::WorldStats& st = world_.stats();
     result_.min_target_clearance = st.min_target_clearance;
     result_.peak_speed = st.peak_speed;
-    if (log_every_ > 0 && tick_ % log_every_ == 0) {
+    if (log_every_ > 0 && st_.tick % log_every_ == 0) {
       LogSample s;
       s.t = t;
       s.state = fsm_.state();
       s.interceptor = x.position;
       s.interceptor_velocity = x.velocity;
-      s.estimate = own_p_;
-      s.reference = last_ref_;
-      s.reference_velocity = last_ref_v_;
-      s.goal = goal_.position;
-      s.ceiling = goal_.box_max.z();
+      s.estimate = st_.own_p;
+      s.reference = st_.last_ref;
+      s.reference_velocity = st_.last_ref_v;
+      s.goal = st_.goal.position;
+      s.ceiling = st_.goal.box_max.z();
       if (const TrackEstimate te = target_.estimate(t); te.valid) {
         s.target_estimate = te.position;
         s.target_estimate_sigma = te.position_sigma;
@@ -1000,14 +977,14 @@ class MissionRunner {
                                                    world_.target().position, sc_.target.body_radius,
                                                    sc_.target.body_height);
       s.speed = x.velocity.norm();
-      s.solve_time_us = last_solve_us_;
+      s.solve_time_us = st_.last_solve_us;
       s.debug_valid = guidance_->strategy().debug(t, s.planned, s.predicted_ball);
       log_.push_back(s);
     }
   }
 
   bool end(const std::string& reason) {
-    finished_ = true;
+    st_.finished = true;
     if (fsm_.state() == State::CATCH_BALL) close_attempt(world_.ball_caught());
     const sim::WorldStats& st = world_.stats();
     result_.end_reason = reason;
@@ -1066,32 +1043,39 @@ class MissionRunner {
   std::unique_ptr<nmpc::NmpcController> nmpc_;
   std::unique_ptr<est::StateEstimator> estimator_;
   ReferenceGenerator reference_;
-  CatchPlan plan_;
-  Goal goal_;
-  sim::Command cmd_;
-  Eigen::Vector3d own_p_ = Eigen::Vector3d::Zero(), own_v_ = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d own_R_ = Eigen::Matrix3d::Identity();
-  double own_yaw_ = 0;
-  Eigen::Vector3d last_uav_detection_ = Eigen::Vector3d::Zero();
-  bool has_uav_detection_ = false;
-  Eigen::Vector3d balloon_est_ = Eigen::Vector3d::Zero(), burst_dir_ = Eigen::Vector3d::UnitX();
-  bool balloon_ok_ = false;
-  double balloon_seen_s_ = -1e9;
-  int balloon_idx_ = -1;
-  double balloon_clock_ = 0;  ///< time spent in SEARCH_BALLOONS (the sweep resumes)
-  Eigen::Vector3d last_ref_ = Eigen::Vector3d::Zero(), last_ref_v_ = Eigen::Vector3d::Zero();
-  Eigen::Vector3d vel_sq_ = Eigen::Vector3d::Zero();  ///< sum of squared ball-velocity errors this attempt
-  int vel_n_ = 0;
-  double last_solve_us_ = 0;
+  /// Everything one trial changes, reset as a whole in setup() (`st_ = {}`): a runner reused for
+  /// the next trial (the app's campaign workers) flies it exactly as a fresh one
+  /// (MissionClosedLoop.AReusedRunnerFliesASeedAsAFreshOne). A new per-trial member goes here.
+  struct TrialState {
+    CatchPlan plan;
+    Goal goal;
+    sim::Command cmd;
+    Eigen::Vector3d own_p = Eigen::Vector3d::Zero(), own_v = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d own_R = Eigen::Matrix3d::Identity();
+    double own_yaw = 0;
+    Eigen::Vector3d last_uav_detection = Eigen::Vector3d::Zero();  ///< the gimbal's and long range's fallback
+    bool has_uav_detection = false;
+    Eigen::Vector3d balloon_est = Eigen::Vector3d::Zero(), burst_dir = Eigen::Vector3d::UnitX();
+    bool balloon_ok = false;
+    double balloon_seen_s = -1e9;
+    int balloon_idx = -1;
+    double balloon_clock = 0;  ///< time spent in SEARCH_BALLOONS (the sweep resumes)
+    Eigen::Vector3d last_ref = Eigen::Vector3d::Zero(), last_ref_v = Eigen::Vector3d::Zero();
+    Eigen::Vector3d vel_sq = Eigen::Vector3d::Zero();  ///< sum of squared ball-velocity errors this attempt
+    int vel_n = 0;
+    double last_solve_us = 0;
+    long tick = 0;
+    double state_entry_s = 0, search_clock = 0, search_origin = 0;
+    long rtk_accepted = 0, rtk_gated_mark = 0;
+    bool finished = false;
+  } st_;
   double dt_ = 0.01;
-  long ticks_per_control_ = 4, replan_every_ = 5, log_every_ = 5, tick_ = 0;
-  double state_entry_s_ = 0, search_clock_ = 0, search_origin_ = 0;
+  long ticks_per_control_ = 4, replan_every_ = 5, log_every_ = 5;
   TrialResult result_;
   std::vector<LogSample> log_;
   std::vector<float> solve_times_;
   Stopwatch wall_;
-  long rtk_accepted_ = 0, rtk_gated_mark_ = 0;
-  bool ready_ = false, finished_ = false;
+  bool ready_ = false;
 };
 
 }  // namespace flytrap::mission

@@ -86,6 +86,7 @@ void visit_mission_settings(IO& io, MissionSettings& m) {
     io.field("break_away_time", g.break_away_time);
     io.field("break_away_drop", g.break_away_drop);
     io.field("lost_sink_speed", g.lost_sink_speed);
+    io.field("lost_sink_clearance", g.lost_sink_clearance);
   });
   io.object("search", [&] {
     auto& s = m.search;
