@@ -395,7 +395,7 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
   }
   f << "t,state,state_id,x,y,z,vx,vy,vz,speed,tx,ty,tz,bx,by,bz,ex,ey,ball_distance,clearance,solve_us,"
        "ball_est_valid,tvx,tvy,tvz,refx,refy,refz,planx,plany,planz,pbx,pby,pbz,debug_valid,bex,bey,bez,"
-       "rvx,rvy,rvz,gx,gy,gz,tex,tey,tez,tsig,ceil\n";
+       "rvx,rvy,rvz,gx,gy,gz,tex,tey,tez,tsig,ceil,ez\n";
   const auto& L = m.log();
   for (std::size_t i = 0; i < L.size(); ++i) {
     const auto& s = L[i];
@@ -405,7 +405,7 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
     std::snprintf(line, sizeof line,
                   "%.3f,%s,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.4f,%.3f,"
                   "%.1f,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d,%.3f,%.3f,%.3f,"
-                  "%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n",
+                  "%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n",
                   s.t, std::string(mission::to_string(s.state)).c_str(), static_cast<int>(s.state), s.interceptor.x(),
                   s.interceptor.y(), s.interceptor.z(), s.interceptor_velocity.x(), s.interceptor_velocity.y(),
                   s.interceptor_velocity.z(), s.speed, s.target.x(), s.target.y(), s.target.z(), s.ball.x(), s.ball.y(),
@@ -415,7 +415,8 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
                   s.predicted_ball.y(), s.predicted_ball.z(), s.debug_valid ? 1 : 0, s.ball_estimate.x(),
                   s.ball_estimate.y(), s.ball_estimate.z(), s.reference_velocity.x(), s.reference_velocity.y(),
                   s.reference_velocity.z(), s.goal.x(), s.goal.y(), s.goal.z(), s.target_estimate.x(),
-                  s.target_estimate.y(), s.target_estimate.z(), s.target_estimate_sigma, s.ceiling);
+                  s.target_estimate.y(), s.target_estimate.z(), s.target_estimate_sigma, s.ceiling,
+                  s.estimate.z());
     f << line;
   }
   f.close();
