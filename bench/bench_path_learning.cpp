@@ -1,5 +1,6 @@
 // Path learning cost: a warm refit after 0.5 s of new detections (the mission's replanning
-// cadence), and a prediction. Window sizes 300, 600, 1200 observations (20, 40, 80 s at 15 Hz).
+// cadence), and a prediction. Window sizes 300, 600, 1200 observations (20, 40, 80 s at 15 Hz) and
+// 4096, the learner's default capacity (the mission feeds it at 10 Hz: full after 410 s of track).
 #include <benchmark/benchmark.h>
 
 #include <memory>
@@ -46,7 +47,7 @@ void BM_PathLearnerWarmFit(benchmark::State& state) {
   }
   state.counters["accepted"] = learner->last_fit().accepted;
 }
-BENCHMARK(BM_PathLearnerWarmFit)->Arg(300)->Arg(600)->Arg(1200)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PathLearnerWarmFit)->Arg(300)->Arg(600)->Arg(1200)->Arg(4096)->Unit(benchmark::kMicrosecond);
 
 void BM_PathLearnerPredict(benchmark::State& state) {
   auto learner = std::make_unique<PathLearner>();

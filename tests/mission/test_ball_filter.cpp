@@ -305,6 +305,75 @@ TEST(TrackFilter, VerticalSigmaIsTheHeightsAlone) {
   EXPECT_NEAR(along.vertical_sigma, track({0.05, 0.05, 0.05}).vertical_sigma, 1e-9);  // axes decoupled
 }
 
+// `started` tells a coasted track (its position still the filter's estimate) from one never
+// seen (the fields are defaults): the follow pose's sink stops under a lost target's coasted
+// height, and goes down to the floor only when there was never a target.
+TEST(TrackFilter, EstimateSaysWhetherTheTrackEverStarted) {
+  TrackFilter f({.jerk_density = 4.0});
+  EXPECT_FALSE(f.estimate(1.0).started);
+  EXPECT_FALSE(f.estimate(1.0).valid);
+  ASSERT_TRUE(f.update(1.0, Eigen::Vector3d(3, 4, 12), 0.01 * Eigen::Matrix3d::Identity()));
+  const TrackEstimate once = f.estimate(1.05);
+  EXPECT_TRUE(once.started);
+  EXPECT_FALSE(once.valid);  // 3 updates make it valid
+  const TrackEstimate long_lost = f.estimate(1.0 + 1e7);
+  EXPECT_TRUE(long_lost.started);
+  EXPECT_FALSE(long_lost.valid);
+}
+
+// A vertical jerk density of its own (TrackFilterSettings::vertical_jerk_density) for a target
+// whose path is nearly level: the carrier's run tilted by 15 degrees about its straight (the
+// scenario's largest tilt: the turn's 4.3 m/s^2 gives it 1.1 m/s^2 vertically), measured from
+// 4 m straight below, the box ranging's worst case (16 % of the range along the ray, vertical:
+// 0.64 m; 0.1 m across). The height error's RMS over four seeded runs (measured: 0.283 m
+// isotropic, 0.237 m with q_z = 0.3) falls by more than a tenth, the horizontal one does not
+// change (the axes are decoupled), and the vertical sigma stays honest: the height error
+// exceeds 3 vertical sigma in at most 1 % of the samples (Gaussian: 0.27 %; measured: 0.2 %).
+TEST(TrackFilter, VerticalJerkDensityAveragesTheHeightUnderTheTarget) {
+  const double tilt = 15.0 * M_PI / 180.0;
+  const Eigen::Matrix3d Rx = Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const Eigen::Vector3d centre(0, 0, 10);
+  auto truth = [&](double t) { return Eigen::Vector3d(centre + Rx * (carrier(t).position - centre)); };
+  struct Run {
+    double z_rms = 0, xy_rms = 0, beyond = 0;
+    int gated = 0;  // of 1760 updates, by the chi-square gate of 16 (0.1 % if the filter is consistent)
+  };
+  auto run = [&](double qz) {  // 4 seeded runs of 22 s at 20 Hz, errors from 2 s on
+    double z2 = 0, xy2 = 0;
+    int n = 0, beyond = 0, gated = 0;
+    for (unsigned seed = 11; seed < 15; ++seed) {
+      std::mt19937 rng(seed);
+      std::normal_distribution<double> n01;
+      TrackFilter f({.jerk_density = 4.0, .vertical_jerk_density = qz});
+      const double sa = 0.16 * 4.0, sx = 0.1;  // from 4 m straight below: the ray is vertical
+      const Eigen::Matrix3d R = mission::detail::ray_covariance(Eigen::Vector3d::UnitZ(), sa, sx);
+      for (double t = 0.0; t < 22.0; t += 0.05) {
+        const Eigen::Vector3d p = truth(t);
+        f.predict(t);
+        if (!f.update(t, p + Eigen::Vector3d(sx * n01(rng), sx * n01(rng), sa * n01(rng)), R)) ++gated;
+        if (t < 2.0) continue;
+        const TrackEstimate e = f.estimate(t);
+        const Eigen::Vector3d err = e.position - p;
+        z2 += err.z() * err.z();
+        xy2 += err.head<2>().squaredNorm();
+        if (std::abs(err.z()) > 3.0 * e.vertical_sigma) ++beyond;
+        ++n;
+      }
+    }
+    return Run{std::sqrt(z2 / n), std::sqrt(xy2 / n), static_cast<double>(beyond) / n, gated};
+  };
+  const Run iso = run(0.0), low = run(0.3);
+  std::printf("height error rms: isotropic %.3f m, q_z = 0.3: %.3f m (beyond 3 sigma %.1f %%, %d gated); "
+              "horizontal %.3f / %.3f m\n", iso.z_rms, low.z_rms, 100.0 * low.beyond, low.gated, iso.xy_rms, low.xy_rms);
+  EXPECT_LT(low.z_rms, 0.9 * iso.z_rms);
+  EXPECT_NEAR(low.xy_rms, iso.xy_rms, 1e-9);
+  EXPECT_LE(low.beyond, 0.01);
+  EXPECT_LE(iso.beyond, 0.01);
+  EXPECT_LE(low.gated, 9);  // 0.5 %; measured 2 (noise outliers the isotropic filter gates too)
+  // <= 0 means the same density as the horizontal axes
+  EXPECT_NEAR(run(4.0).z_rms, iso.z_rms, 1e-12);
+}
+
 // The coasting covariance is honest when the measurements' is: the target filter as the mission
 // sets it up (white jerk q = 4) tracks the carrier through the straight and the 15 m turn
 // (4.3 m/s^2) from box-ranged detections at 20 Hz whose covariance is their true one, then loses

@@ -327,11 +327,12 @@ TEST(GuidanceTest, FollowShortRangeSinksWhenBothTracksAreLost) {
   in.position = {30, 20, 9.0};
   in.velocity = {6, 1, 0.8};  // still climbing out of a missed pass
   in.target.valid = false;
+  in.target.started = true;
   in.target.position = {31, 20, 14.0};
   in.target.age_s = 0.6;  // lost a moment ago
   in.ball.valid = false;
   const Goal lost = rig.g.follow_short_range(in);
-  EXPECT_DOUBLE_EQ(lost.position.z(), gs.min_altitude + 1.0);
+  EXPECT_DOUBLE_EQ(lost.position.z(), gs.follow_floor());
   EXPECT_EQ(lost.position.head<2>(), in.position.head<2>());
   EXPECT_EQ(lost.velocity, Eigen::Vector3d(6, 1, 0));  // coasts on horizontally
   EXPECT_DOUBLE_EQ(lost.max_vertical_speed, 1.5);
@@ -352,8 +353,8 @@ TEST(GuidanceTest, FollowShortRangeSinksWhenBothTracksAreLost) {
   }
   EXPECT_LE(fastest_sink, 1.5 + 1e-9);
   EXPECT_LT(z_after_2s, 9.0 - 2.0);  // 9 m less about 2.6 m: it sinks, it does not hold
-  EXPECT_GT(lowest, gs.min_altitude + 1.0 - 0.1);
-  EXPECT_NEAR(r.position().z(), gs.min_altitude + 1.0, 0.1);
+  EXPECT_GT(lowest, gs.follow_floor() - 0.1);
+  EXPECT_NEAR(r.position().z(), gs.follow_floor(), 0.1);
 }
 
 TEST(GuidanceTest, FollowShortRangeSinksOnlyToTheClearanceUnderTheLostTarget) {
@@ -364,6 +365,7 @@ TEST(GuidanceTest, FollowShortRangeSinksOnlyToTheClearanceUnderTheLostTarget) {
   const GuidanceRig rig(gs);
   GuidanceInput in;
   in.velocity = {6, 1, 0.0};
+  in.target.started = true;
   in.target.age_s = 0.6;  // lost a moment ago
   in.target.position = {31, 20, 14.0};
   in.position = {30, 20, 12.5};  // 1.5 m under it: sinks to 3 m under it

@@ -38,6 +38,9 @@ namespace flytrap::mission {
 /// A filtered estimate of a moving object (target UAV or ball), world frame.
 struct TrackEstimate {
   bool valid = false;
+  /// The filter has had a measurement: `position` is its (coasted) estimate, meaningful even
+  /// when no longer `valid`; false: nothing was ever seen, the fields are their defaults.
+  bool started = false;
   Eigen::Vector3d position = Eigen::Vector3d::Zero();
   Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
   Eigen::Vector3d acceleration = Eigen::Vector3d::Zero();
@@ -654,8 +657,8 @@ class Guidance {
       g.position = in.position;
       g.velocity = Eigen::Vector3d(in.velocity.x(), in.velocity.y(), 0.0);
       if (s_.lost_sink_speed > 0.0) {
-        const bool started = in.target.age_s < 1e6;  // a track never started: down to the floor
-        const double under_target = started ? in.target.position.z() - s_.lost_sink_clearance : -1e9;
+        // a track never started: down to the floor
+        const double under_target = in.target.started ? in.target.position.z() - s_.lost_sink_clearance : -1e9;
         g.position.z() = std::min(in.position.z(), std::max(s_.follow_floor(), under_target));
         g.max_vertical_speed = s_.lost_sink_speed;
       }

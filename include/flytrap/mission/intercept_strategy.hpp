@@ -36,8 +36,12 @@
 namespace flytrap::mission {
 
 struct InterceptStrategySettings {
-  /// 150 samples at 10 Hz: ~15 s of track, most of one figure eight at 8 m/s, before a first fit
-  est::PathLearnerSettings learner{.min_points = 150};
+  /// 150 samples at 10 Hz: ~15 s of track, most of one figure eight at 8 m/s, before a first fit;
+  /// the fit over the last 1200 (120 s of track, 3-4 figure eights): a refit costs in proportion
+  /// to the samples kept (bench_path_learning: 1.9 ms against 6.3 ms with the learner's default
+  /// 4096, 410 s of track); 15-minute trials longer than 600 s ran at 52x real time against 43x,
+  /// catching 299 against 300 of 300 (docs/results.md, nineteenth session)
+  est::PathLearnerSettings learner{.capacity = 1200, .min_points = 150};
   /// intercepts 2-6 s ahead: the vehicle waits in FOLLOW_SHORT_RANGE until a straight crossing
   /// is that close (long plans from a state moving the other way wander and fail)
   InterceptSettings planner{.t_min = 2.0, .t_max = 6.0};

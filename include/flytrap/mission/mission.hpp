@@ -92,7 +92,13 @@ struct MissionSettings {
   SearchSettings search;
   EventSettings events;
   detail::RangingSettings ranging;
-  detail::TrackFilterSettings target_filter{.jerk_density = 4.0};
+  /// The target's vertical jerk density is 0.3, less than a tenth of the horizontal 4: its figure
+  /// eight is tilted at most 15 degrees (vertical acceleration <= 0.26 of the horizontal), so the
+  /// box ranging's height error under the target is averaged over more frames. On the held-out
+  /// seeds (900 trials per strategy, 5-8 m/s) the chase caught 684 against 652 with the
+  /// isotropic 4, the intercept 589 against 594; collisions 4 for the chase and none for the
+  /// intercept either way (docs/results.md, nineteenth session).
+  detail::TrackFilterSettings target_filter{.jerk_density = 4.0, .vertical_jerk_density = 0.3};
   detail::TrackFilterSettings ball_filter{.jerk_density = 8.0};
   /// The ball estimate: a constant-acceleration point (ball_filter), or a pendulum under the
   /// target (ball_pendulum, detail/pendulum_ball_filter.hpp). The pendulum halves the velocity

@@ -121,6 +121,7 @@ void visit_mission_settings(IO& io, MissionSettings& m) {
     mission::detail::TrackFilterSettings& f = k == 0 ? m.target_filter : m.ball_filter;
     io.object(k == 0 ? "target_filter" : "ball_filter", [&] {
       io.field("jerk_density", f.jerk_density);
+      io.field("vertical_jerk_density", f.vertical_jerk_density);
       io.field("initial_velocity_sigma", f.initial_velocity_sigma);
       io.field("initial_accel_sigma", f.initial_accel_sigma);
       io.field("gate", f.gate);

@@ -140,6 +140,7 @@ class PendulumBallFilter {
     e.vertical_sigma = std::sqrt(std::max(P(12, 12), 0.0));
     e.age_s = t - last_update_;
     e.valid = e.age_s < s_.max_age && updates_ >= 3;
+    e.started = true;
     return e;
   }
   /// The attachment point's horizontal position and the swing (ball minus it), for logs.

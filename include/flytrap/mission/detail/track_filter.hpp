@@ -1,9 +1,14 @@
 #pragma once
 // ADAPTER (mission-owned stand-in): a constant-acceleration Kalman filter for the target UAV and
 // the ball, used until flytrap::est::TargetFilter is wired in. State x = [p; v; a] (9), white-jerk
-// process noise of spectral density q per axis:
+// process noise of spectral density q_x = q_y = q (horizontal) and q_z (vertical) per axis:
 //   F = [[I, dt I, dt^2/2 I], [0, I, dt I], [0, 0, I]],
-//   Q = q [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^3/6, dt^2/2, dt]] (x) I.
+//   Q = [[dt^5/20, dt^4/8, dt^3/6], [dt^4/8, dt^3/3, dt^2/2], [dt^3/6, dt^2/2, dt]] (x) diag(q, q, q_z).
+// A separate q_z encodes what is known of the target: its figure eight lies in a plane tilted by at
+// most 15 degrees (the scenario's target.tilt_max_deg), so its vertical acceleration is at most
+// sin 15 = 0.26 of its horizontal one, and a q_z of (0.26)^2 q would be its white-jerk equivalent.
+// Under the target the camera looks up, and the box ranging's along-ray error (16 % of the range)
+// is height error: a small q_z averages it over more frames.
 // Measurement: position z = H x + n, n ~ N(0, R) with a full 3x3 R (a ranged detection is
 // precise across the ray and poor along it). Gating: NIS = y^T S^-1 y > gate rejects (false
 // positives, which never restart a live track); a track not updated for `max_age` restarts at
@@ -22,7 +27,8 @@
 namespace flytrap::mission::detail {
 
 struct TrackFilterSettings {
-  double jerk_density = 30.0;  ///< q [m^2/s^5]
+  double jerk_density = 30.0;  ///< q [m^2/s^5], horizontal axes (and vertical when the next is <= 0)
+  double vertical_jerk_density = 0.0;  ///< q_z [m^2/s^5]; <= 0: the same as jerk_density
   double initial_velocity_sigma = 4.0;
   double initial_accel_sigma = 3.0;
   double gate = 16.0;          ///< chi-square, 3 dof (~0.999)
@@ -37,6 +43,7 @@ struct TrackFilterSettings {
 
   [[nodiscard]] Result validate() const {
     return first_error({check_positive(jerk_density, "jerk_density"),
+                        check_finite(vertical_jerk_density, "vertical_jerk_density"),
                         check_positive(initial_velocity_sigma, "initial_velocity_sigma"),
                         check_positive(initial_accel_sigma, "initial_accel_sigma"), check_positive(gate, "gate"),
                         check_positive(max_age, "max_age"), check_positive(max_accel, "max_accel"),
@@ -122,6 +129,7 @@ class TrackFilter {
     e.vertical_sigma = std::sqrt(std::max(P(2, 2), 0.0));
     e.age_s = t - last_update_;
     e.valid = e.age_s < s_.max_age && updates_ >= 3;
+    e.started = true;
     return e;
   }
   [[nodiscard]] double last_update() const { return last_update_; }
@@ -145,9 +153,11 @@ class TrackFilter {
     const double d2 = tau * tau, d3 = d2 * tau, d4 = d3 * tau, d5 = d4 * tau;
     Eigen::Matrix3d q;
     q << d5 / 20, d4 / 8, d3 / 6, d4 / 8, d3 / 3, d2 / 2, d3 / 6, d2 / 2, tau;
+    const double qz = s_.vertical_jerk_density > 0.0 ? s_.vertical_jerk_density : s_.jerk_density;
+    const Eigen::Vector3d density(s_.jerk_density, s_.jerk_density, qz);
     Mat9 Q;
     for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) Q.block<3, 3>(3 * i, 3 * j) = s_.jerk_density * q(i, j) * I;
+      for (int j = 0; j < 3; ++j) Q.block<3, 3>(3 * i, 3 * j) = (q(i, j) * density).asDiagonal();
     x = F * x;
     P = F * P * F.transpose() + Q;
   }
