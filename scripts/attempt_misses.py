@@ -5,8 +5,9 @@ Reads the JSON that `flytrap-mission --trials N --json` prints and groups the at
 (`per_trial[].attempt_log`) into caught and missed by < 0.3, 0.3-0.6, 0.6-2 and > 2 m (closest
 ball distance to the cage centre); prints medians of the duration, the ball estimate's age, the
 target's acceleration at the start and its maximum, the plan error and the reference lag along
-the ball's motion, and the estimate's vertical error. Also counts catches without a record
-(an attempt counted by the FSM, but no AttemptRecord: a catch just after a missed pass).
+the ball's motion, and the estimate's vertical error. Catches just after a missed pass (end
+reason `caught_after_pass`: a record without a flight of its own) are counted apart; campaigns
+flown before the twentieth session have no record for them (fewer records than attempts).
 
 usage: scripts/attempt_misses.py CAMPAIGN.json [...]
 """
@@ -34,6 +35,8 @@ def main(paths):
             for trial in json.load(f)["per_trial"]:
                 records += trial["attempt_log"]
                 counted += trial["attempts"]
+    after_pass = [r for r in records if r.get("end_reason") == "caught_after_pass"]
+    records = [r for r in records if r.get("end_reason") != "caught_after_pass"]
     groups = [
         ("caught", lambda a: a["caught"]),
         ("missed by < 0.3 m", lambda a: not a["caught"] and a["min_ball_distance_m"] < 0.3),
@@ -41,7 +44,8 @@ def main(paths):
         ("missed by 0.6-2 m", lambda a: not a["caught"] and 0.6 <= a["min_ball_distance_m"] < 2),
         ("missed by > 2 m", lambda a: not a["caught"] and a["min_ball_distance_m"] >= 2),
     ]
-    print(f"{len(records)} attempt records, {counted} attempts counted")
+    print(f"{len(records) + len(after_pass)} attempt records ({len(after_pass)} of them catches just after "
+          f"a missed pass, not in the table), {counted} attempts counted")
     print("| attempts | n | duration [s] | ball estimate age [s] | target accel, start / max | "
           "plan error along | reference lag along | estimate error, vertical |")
     print("|---|---|---|---|---|---|---|---|")

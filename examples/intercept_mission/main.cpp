@@ -238,6 +238,7 @@ double quantile(std::vector<double> v, double q) {
 /// went stale ("stale"), the strategy found no plan ("no_plan"), or the FSM left CATCH_BALL for
 /// another reason ("left_state").
 const char* attempt_end(const mission::AttemptRecord& a) {
+  if (a.after_pass) return "caught_after_pass";
   if (a.caught) return "caught";
   return a.end == mission::PlanEnd::Running ? "left_state" : mission::to_string(a.end).data();
 }
@@ -280,6 +281,7 @@ nlohmann::json trial_json(const TrialResult& r) {
                    {"start_tracking_error_m", a.start_track_error},
                    {"start_relative_speed_mps", a.start_rel_speed},
                    {"start_target_accel_mps2", a.start_target_accel},
+                   {"start_peak_accel_ahead_mps2", a.start_peak_accel_ahead},
                    {"max_target_accel_mps2", a.max_target_accel},
                    {"plan_error_along_cross_vertical_m", {a.plan_along, a.plan_cross, a.plan_vertical}},
                    {"reference_lag_along_cross_vertical_m", {a.lag_along, a.lag_cross, a.lag_vertical}},

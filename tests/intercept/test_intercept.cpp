@@ -3,9 +3,12 @@
 // limits and the target's body, and the guidance keeps (or aborts) its commitment as it should.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <memory>
+#include <random>
 
 #include "flytrap/mission/intercept_strategy.hpp"
+#include "flytrap/mission/learned_path.hpp"
 #include "flytrap/mission/predictive_intercept.hpp"
 #include "support/alloc_guard.hpp"
 #include "support/lemniscate_track.hpp"
@@ -22,8 +25,20 @@ using flytrap::mission::InterceptStrategySettings;
 
 namespace {
 
+// A 35 x 35 m figure eight tilted by 8 degrees, and a well-tracked estimate on it.
+flytrap::est::Lemniscate scene_curve() {
+  return flytrap::test::tilted_lemniscate(8, 10, 35, 35, Eigen::Vector3d(50, 20, 11));
+}
+flytrap::mission::TrackEstimate tracked_target(double sigma = 0.2) {
+  flytrap::mission::TrackEstimate e;
+  e.valid = true;
+  e.position_sigma = sigma;
+  e.age_s = 0.0;
+  return e;
+}
+
 struct Scene {
-  flytrap::est::Lemniscate curve = flytrap::test::tilted_lemniscate(8, 10, 35, 35, Eigen::Vector3d(50, 20, 11));
+  flytrap::est::Lemniscate curve = scene_curve();
   flytrap::test::Track track;
   std::unique_ptr<PathLearner> learner = std::make_unique<PathLearner>();
   size_t cursor = 0;
@@ -298,4 +313,151 @@ TEST(InterceptCatchStrategy, BadSettingsAreNamed) {
   st = {};
   st.sample_period = INFINITY;
   named(st, "sample_period");
+}
+
+TEST(LearnedTargetPath, PeakAccelAheadIsTheTurnComingOnTheFittedFigureEight) {
+  // The chase's turn guard: the learned path's peak horizontal acceleration over the next 3 s
+  // against the truth's (the same curve integrated independently). A 35 x 35 m lemniscate at
+  // 8 m/s turns at up to 3 v^2 / a = 5.5 m/s^2 at its lobes' tips and flies straight at the
+  // crossing, so a 3 s window's peak is anything from ~2 to 5.5 m/s^2. The acceleration changes
+  // at most 3 v^3 / a^2 = 1.3 m/s^3 along the curve, so the fit's phase error (~0.3 m, 0.04 s)
+  // and the 0.1 s sampling of the window move the peak by ~0.1 m/s^2 at most.
+  const flytrap::test::Track track = flytrap::test::simulate_track(scene_curve(), 8.0, 90.0, 20.0, 0.15, 0.0, 5);
+  flytrap::mission::LearnedTargetPath path;
+  flytrap::mission::TrackEstimate target = tracked_target();
+  const double horizon = 3.0;
+  auto truth_peak = [&](size_t k) {
+    double peak = 0.0;
+    for (size_t j = k; j < track.tau.size() && track.tau[j] <= track.tau[k] + horizon + 1e-9; ++j)
+      peak = std::max(peak, track.truth_acceleration[j].head<2>().norm());
+    return peak;
+  };
+  double lo = INFINITY, hi = 0.0, worst = 0.0;
+  int compared = 0;
+  for (size_t k = 0; k < 1700; ++k) {  // 85 s at 20 Hz
+    target.position = track.measured[k];
+    path.observe(track.tau[k], target);
+    if (track.tau[k] < 5.0) {
+      EXPECT_FALSE(path.accepted());
+      EXPECT_TRUE(std::isnan(path.peak_accel_ahead(track.tau[k], horizon)));  // no fit yet: no opinion
+    }
+    if (k < 800 || k % 10 != 0) continue;  // every 0.5 s from 40 s on
+    ASSERT_TRUE(path.accepted()) << "t " << track.tau[k];
+    const double truth = truth_peak(k), learned = path.peak_accel_ahead(track.tau[k], horizon);
+    lo = std::min(lo, truth);
+    hi = std::max(hi, truth);
+    worst = std::max(worst, std::abs(learned - truth));
+    ++compared;
+  }
+  EXPECT_EQ(compared, 90);
+  EXPECT_LT(lo, 2.5);  // the windows span straight and turning stretches
+  EXPECT_GT(hi, 5.0);
+  EXPECT_LT(worst, 0.15);  // measured 0.02
+  // a target estimate too uncertain is not learned from; a zero horizon is the current point
+  const int before = path.learner().size();
+  target.position_sigma = 2.0;
+  path.observe(86.0, target);
+  EXPECT_EQ(path.learner().size(), before);
+  EXPECT_NEAR(path.peak_accel_ahead(80.0, 0.0), path.learner().predict_target(80.0).a.head<2>().norm(), 1e-12);
+}
+
+TEST(LearnedTargetPath, ObserveAndPeakAccelAheadAllocateNothingNorDoesTheTurnTrend) {
+  const flytrap::test::Track track = flytrap::test::simulate_track(scene_curve(), 8.0, 60.0, 20.0, 0.15, 0.0, 6);
+  flytrap::mission::LearnedTargetPath path;
+  flytrap::mission::TrackEstimate target = tracked_target();
+  size_t k = 0;
+  for (; track.tau[k] < 30.0; ++k) {
+    target.position = track.measured[k];
+    path.observe(track.tau[k], target);
+  }
+  ASSERT_TRUE(path.accepted());
+  flytrap::mission::TargetTurnTrend trend;
+  flytrap::test::AllocationGuard guard;
+  double sum = 0.0;
+  for (; k < track.tau.size(); ++k) {  // 30 s: samples, 60 refits, peak queries every tick
+    target.position = track.measured[k];
+    target.velocity = track.truth_velocity[k];
+    path.observe(track.tau[k], target);
+    trend.observe(track.tau[k], target, 1.0);
+    sum += path.peak_accel_ahead(track.tau[k], 3.0);
+    if (track.tau[k] > 32.0) sum += trend.peak_accel_ahead(track.tau[k], 3.0);
+  }
+  EXPECT_EQ(guard.allocations(), 0u);
+  EXPECT_TRUE(std::isfinite(sum));
+}
+
+TEST(TargetTurnTrend, FlagsTheTurnsAheadFromTheRecentVelocityAlone) {
+  // Before the figure eight is fitted, the turn guard extrapolates the normal acceleration of
+  // the last 2 s of filtered velocity (0.1 m/s noise, what the mission's track filter gives
+  // following at 4 m). Moments with a turn above 3.5 m/s^2 in the next 3 s but under 3 now
+  // must mostly be flagged (peak > 3), the straight ones (peak under 2.5) mostly not.
+  const flytrap::test::Track track = flytrap::test::simulate_track(scene_curve(), 8.0, 100.0, 20.0, 0.0, 0.0, 7);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 0.1);
+  flytrap::mission::TargetTurnTrend trend(2.0);
+  flytrap::mission::TrackEstimate target = tracked_target(0.3);
+  int turns = 0, turns_flagged = 0, straights = 0, straights_flagged = 0;
+  for (size_t k = 0; k + 60 < track.tau.size(); ++k) {
+    const double t = track.tau[k];
+    target.velocity = track.truth_velocity[k] + Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    trend.observe(t, target, 1.0);
+    const double predicted = trend.peak_accel_ahead(t, 3.0);
+    if (t < 1.5) {
+      EXPECT_TRUE(std::isnan(predicted)) << t;  // under 80 % of the window seen
+    }
+    if (t < 1.65) continue;
+    ASSERT_TRUE(std::isfinite(predicted)) << t;
+    double peak = 0.0;
+    for (size_t j = k; j <= k + 60; ++j) peak = std::max(peak, track.truth_acceleration[j].head<2>().norm());
+    const double now = track.truth_acceleration[k].head<2>().norm();
+    if (peak > 3.5 && now < 3.0) {
+      ++turns;
+      turns_flagged += predicted > 3.0;
+    } else if (peak < 2.5) {
+      ++straights;
+      straights_flagged += predicted > 3.0;
+    }
+  }
+  ASSERT_GT(turns, 100);
+  ASSERT_GT(straights, 100);
+  EXPECT_GT(turns_flagged, 0.8 * turns);          // measured 428 of 430
+  EXPECT_LT(straights_flagged, 0.1 * straights);  // measured 3 of 187
+}
+
+TEST(TargetTurnTrend, IgnoresPoorStaleOutOfOrderAndSlowEstimates) {
+  flytrap::mission::TargetTurnTrend trend(1.0);
+  flytrap::mission::TrackEstimate target = tracked_target(0.3);
+  target.velocity = Eigen::Vector3d(8, 0, 0);
+  for (int k = 0; k <= 20; ++k) trend.observe(0.05 * k, target, 1.0);  // straight at 8 m/s for 1 s
+  EXPECT_NEAR(trend.peak_accel_ahead(1.0, 3.0), 0.0, 1e-9);
+  // a late sample (older than the newest), a poor one, a stale one and a NaN are not kept
+  target.velocity = Eigen::Vector3d(0, 8, 0);
+  trend.observe(0.5, target, 1.0);
+  target.position_sigma = 2.0;
+  trend.observe(1.05, target, 1.0);
+  target.position_sigma = 0.3;
+  target.age_s = 0.8;
+  trend.observe(1.10, target, 1.0);
+  target.age_s = 0.0;
+  target.velocity.x() = NAN;
+  trend.observe(1.15, target, 1.0);
+  EXPECT_NEAR(trend.peak_accel_ahead(1.0, 3.0), 0.0, 1e-9);
+  // a gap: nothing newer than 1 s, so at 2.5 s the window is empty
+  EXPECT_TRUE(std::isnan(trend.peak_accel_ahead(2.5, 3.0)));
+  // a slow target has no direction to turn from
+  flytrap::mission::TargetTurnTrend slow(1.0);
+  target.velocity = Eigen::Vector3d(1.0, 0.5, 0);
+  for (int k = 0; k <= 20; ++k) slow.observe(0.05 * k, target, 1.0);
+  EXPECT_TRUE(std::isnan(slow.peak_accel_ahead(1.0, 3.0)));
+  // a steady turn (normal acceleration 2 m/s^2 at 8 m/s) reads about 2: the fitted jerk is the
+  // window's mean, w^2 v half a window back, whose normal part (w^2 |v| sin(w / 2) = 0.06 m/s^3)
+  // extrapolated over 3 s adds 0.19
+  flytrap::mission::TargetTurnTrend steady(1.0);
+  const double w = 2.0 / 8.0;
+  for (int k = 0; k <= 20; ++k) {
+    const double t = 0.05 * k;
+    target.velocity = Eigen::Vector3d(8 * std::cos(w * t), 8 * std::sin(w * t), 0);
+    steady.observe(t, target, 1.0);
+  }
+  EXPECT_NEAR(steady.peak_accel_ahead(1.0, 3.0), 2.0 + 3.0 * w * w * 8.0 * std::sin(0.5 * w), 0.02);
 }

@@ -23,6 +23,8 @@ namespace {
 // 5 m/s 8 of 12, none collides, seeds 1 and 2 catch (2 kept); 8 m/s 7 of 12, the first seed 2.
 // Re-chosen with the target filter's vertical jerk density (nineteenth session): 5 m/s 8 of 12,
 // none collides, the first seed 1 (seed 2 misses); 8 m/s 4 of 12, none collides, the first 3.
+// Re-checked with the chase's turn guard (twentieth session): 5 m/s 9 of 12, none collides, the
+// first seed 1; 8 m/s 6 of 12, none collides, the first 3.
 constexpr std::uint64_t kSeed5 = 1;
 constexpr std::uint64_t kSeed8 = 3;
 constexpr std::uint64_t kSeedBalloons = 1;
@@ -48,10 +50,12 @@ std::unique_ptr<MissionRunner> run_runner(const sim::Scenario& sc, const Mission
 
 // Every attempt starts after a second in FOLLOW_SHORT_RANGE (the runner's settling rule in the
 // FSM guard), also after a miss: the log (20 Hz) shows that state through the second before it.
+// (A catch just after a missed pass has a record of its own, which no guard started.)
 void expect_attempts_start_settled(const MissionRunner& runner) {
   const auto& log = runner.log();
   ASSERT_FALSE(log.empty());
   for (const auto& a : runner.result().attempt_log) {
+    if (a.after_pass) continue;  // a catch just after a missed pass: not started by the guard
     int samples = 0;
     for (const auto& x : log) {
       if (x.t <= a.start_s - 0.95 || x.t >= a.start_s - 0.05) continue;
@@ -156,6 +160,31 @@ TEST(MissionClosedLoop, AReusedRunnerFliesASeedAsAFreshOne) {
   for (std::size_t i = 0; i < fresh->log().size(); ++i)
     ASSERT_EQ(reused->log()[i].interceptor, fresh->log()[i].interceptor)
         << "the reused runner diverged at t = " << fresh->log()[i].t;
+}
+
+// A ball that swings into the cage just after a missed pass, in FOLLOW_SHORT_RANGE, is a catch the
+// FSM counts as an attempt of its own (actions::record_lucky_catch); the attempt log has a record
+// for it, so it holds one record per counted attempt. Seed 226 at 8 m/s in light wind is one
+// (found in `flytrap-mission --trials 300 --target-speed 8 --wind light --end-at-catch --json`:
+// 15 of those 300 trials end so).
+TEST(MissionClosedLoop, ACatchJustAfterAMissedPassHasARecordOfItsOwn) {
+  MissionSettings ms;
+  ms.end_at_catch = true;
+  const auto runner = run_runner(scenario(226, 8.0, 60.0, sim::WindPreset::Light), ms);
+  const TrialResult& r = runner->result();
+  ASSERT_TRUE(r.caught) << r.end_reason;
+  ASSERT_GE(r.attempt_log.size(), 2u);
+  EXPECT_EQ(static_cast<std::size_t>(r.attempts), r.attempt_log.size());
+  const auto& lucky = r.attempt_log.back();
+  const auto& missed = r.attempt_log[r.attempt_log.size() - 2];
+  EXPECT_TRUE(lucky.after_pass);
+  EXPECT_TRUE(lucky.caught);
+  EXPECT_EQ(lucky.start_s, lucky.end_s);
+  EXPECT_NEAR(lucky.end_s, r.catch_time_s, 0.05);
+  EXPECT_FALSE(missed.caught);
+  EXPECT_FALSE(missed.after_pass);
+  EXPECT_LT(lucky.start_s - missed.end_s, 1.0);  // just after the pass
+  EXPECT_GE(lucky.start_s, missed.end_s);
 }
 
 TEST(MissionClosedLoop, BadInputIsReportedNotCrashed) {

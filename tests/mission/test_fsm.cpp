@@ -769,6 +769,33 @@ TEST(GuidanceTest, ChaseStartsAtTheVehicleAndEntersDiagonallyFromBehindBelow) {
   EXPECT_EQ(ga.max_accel, gs.ref_accel_catch);
 }
 
+TEST(GuidanceTest, ChaseStartsOnlyWithTheBallTrackedAtTheFollowPoseAndNoTurnComing) {
+  GuidanceSettings gs;
+  ChaseStrategy chase;
+  GuidanceInput in = straight_ball_input(gs, 0.0);
+  in.target.valid = true;
+  in.position = follow_short_goal(in, gs).position;  // on the follow pose, moving with the target
+  in.velocity = in.target.velocity;
+  EXPECT_TRUE(chase.feasible(in, gs));  // no turn forecast (NaN): the start alone decides
+  in.target_peak_accel_ahead = 0.9 * gs.catch_turn_max_accel;
+  EXPECT_TRUE(chase.feasible(in, gs));
+  in.target_peak_accel_ahead = 1.1 * gs.catch_turn_max_accel;  // a turn is coming: wait
+  EXPECT_FALSE(chase.feasible(in, gs));
+  in.target_peak_accel_ahead = NAN;
+  GuidanceInput turning = in;  // in a hard turn now
+  turning.target.acceleration = Eigen::Vector3d(0, 1.1 * gs.catch_max_target_accel, 0);
+  EXPECT_FALSE(chase.feasible(turning, gs));
+  GuidanceInput stale = in;  // the ball not measured for 0.3 s
+  stale.ball.age_s = 0.3;
+  EXPECT_FALSE(chase.feasible(stale, gs));
+  GuidanceInput far = in;  // off the follow pose
+  far.position += Eigen::Vector3d(0, 0, -1.1 * gs.catch_start_max_error);
+  EXPECT_FALSE(chase.feasible(far, gs));
+  GuidanceInput fast = in;  // not moving with the target
+  fast.velocity += Eigen::Vector3d(1.1 * gs.catch_start_max_rel_speed, 0, 0);
+  EXPECT_FALSE(chase.feasible(fast, gs));
+}
+
 TEST(GuidanceTest, ChasePreviewIsTheFutureGoal) {
   // for a ball at constant velocity, the preview tau ahead equals the goal computed at t + tau:
   // the reference generator integrates towards the plan's real future

@@ -30,6 +30,7 @@ TEST(MissionSettingsJson, EveryKeyRoundTripsIncludingInfinity) {
   changed.guidance.standoff = 7.0;
   changed.intercept.lead_time = 0.2;
   changed.intercept.learner.capacity = 512;
+  changed.chase_path.learner.capacity = 256;
   changed.intercept.planner.use_chomp = false;
   changed.events.ball_k = 3;
   changed.search.lower_border = false;
@@ -39,6 +40,7 @@ TEST(MissionSettingsJson, EveryKeyRoundTripsIncludingInfinity) {
   EXPECT_TRUE(std::isinf(changed.target_keepout_max_climb));
   EXPECT_EQ(changed.guidance.standoff, defaults.guidance.standoff);
   EXPECT_EQ(changed.intercept.learner.capacity, defaults.intercept.learner.capacity);
+  EXPECT_EQ(changed.chase_path.learner.capacity, defaults.chase_path.learner.capacity);
   EXPECT_TRUE(changed.intercept.planner.use_chomp);
   EXPECT_TRUE(changed.search.lower_border);
 }
@@ -77,6 +79,9 @@ TEST(MissionSettingsJson, BadKeysTypesAndValuesNameTheKeyAndChangeNothing) {
       {R"({"ranging": {"max_range": -5}})", "mission.ranging.max_range"},
       {R"({"guidance": {"v_max": -1}})", "mission.guidance.v_max"},
       {R"({"intercept": {"learner": {"min_points": 5}}})", "mission.intercept.learner.min_points"},
+      {R"({"chase_path": {"learner": {"capacity": 8}}})", "mission.chase_path.learner.capacity"},
+      {R"({"chase_path": {"fit_period": 0}})", "mission.chase_path.fit_period"},
+      {R"({"guidance": {"catch_turn_horizon": -1}})", "mission.guidance.catch_turn_horizon"},
       {R"({"intercept": {"guidance": {"replan_period": 0}}})", "mission.intercept.guidance.replan_period"},
       {R"({"intercept": {"planner": {"t_min": 0.5}}})", "mission.intercept.planner.t_min - pre_time"},
       {R"({"target_keepout_sink": "inf"})", "target_keepout_sink"},

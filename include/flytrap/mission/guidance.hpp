@@ -204,6 +204,16 @@ struct GuidanceSettings {
   double catch_plan_mean_speed = 1.6;    ///< approach duration = distance / this, clamped [m/s]
   double catch_pass_time = 0.35;         ///< the plan continues this long past the ball, then ends [s]
   double catch_max_target_accel = 3.0;  ///< ... and not in a hard turn [m/s^2]
+  /// ... nor in one (a peak over catch_turn_max_accel) within this many seconds, by the learned
+  /// figure eight or the track's trend (GuidanceInput::target_peak_accel_ahead; 0: the start
+  /// only, the paper's) [s]. At 8 m/s in light wind (900 trials, seeds 1-900) the chase caught
+  /// 567 with 4, 557 with 3.5 and 552 without the guard; per attempt 29.3 % against 25.0 %
+  /// (docs/results.md, twentieth session). A horizon of 4 s or a peak of 2.5-3 caught fewer.
+  double catch_turn_horizon = 3.0;
+  double catch_turn_max_accel = 4.0;  ///< [m/s^2]
+  /// ... judged, until the figure eight is fitted, from the target's velocity over this many
+  /// seconds (TargetTurnTrend, mission/learned_path.hpp) [s]
+  double catch_turn_window = 2.0;
   double catch_start_max_error = 2.0;   ///< ... and when close to the follow pose [m]
   double catch_start_max_rel_speed = 2.0;  ///< ... and moving with the target (|v - v_target|) [m/s]
   // balloons. The pole top is the balloon's bottom, so the hull (a vertical cylinder of
@@ -270,6 +280,9 @@ struct GuidanceSettings {
              check_in_range(catch_plan_mean_speed, 0.1, 20.0, "catch_plan_mean_speed"),
              check_non_negative(catch_pass_time, "catch_pass_time"),
              check_positive(catch_max_target_accel, "catch_max_target_accel"),
+             check_in_range(catch_turn_horizon, 0.0, 10.0, "catch_turn_horizon"),
+             check_in_range(catch_turn_window, 0.5, 6.0, "catch_turn_window"),
+             check_positive(catch_turn_max_accel, "catch_turn_max_accel"),
              check_positive(catch_start_max_error, "catch_start_max_error"),
              check_positive(catch_start_max_rel_speed, "catch_start_max_rel_speed")});
         !r)
@@ -299,6 +312,9 @@ struct GuidanceInput {
   double yaw = 0.0;
   TrackEstimate target;
   TrackEstimate ball;
+  /// The target's largest horizontal acceleration over the next `catch_turn_horizon` seconds on
+  /// its learned figure eight (mission/learned_path.hpp); NaN: no accepted fit, or not asked for.
+  double target_peak_accel_ahead = NAN;
 };
 
 /// Paper's T_seg velocity: v = f_v / f_maxv * v_max.
@@ -580,6 +596,7 @@ class ChaseStrategy final : public CatchStrategy {
     if (!in.ball.valid || !in.target.valid) return false;
     if (in.ball.position_sigma > s.catch_max_sigma || in.ball.age_s > 0.2) return false;
     if (in.target.acceleration.head<2>().norm() > s.catch_max_target_accel) return false;
+    if (in.target_peak_accel_ahead > s.catch_turn_max_accel) return false;  // false for NaN
     const Goal f = follow_short_goal(in, s);
     return (f.position - in.position).norm() < s.catch_start_max_error &&
            (in.velocity - in.target.velocity).norm() < s.catch_start_max_rel_speed;

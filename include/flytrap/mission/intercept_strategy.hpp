@@ -3,8 +3,8 @@
 // `MissionSettings::strategy = InterceptStrategy::Intercept` (`flytrap-mission --strategy intercept`).
 //
 //  - observe(): every guidance tick, in every state, the filtered target track (valid, sigma under
-//    `max_track_sigma`, fresh) is fed to an est::PathLearner at `sample_period`; the figure eight
-//    is refitted every `fit_period`.
+//    `max_track_sigma`, fresh) is fed to the learned path (mission/learned_path.hpp) at
+//    `sample_period`; the figure eight is refitted every `fit_period`.
 //  - feasible(): the fit is accepted, the ball is tracked (as for the chase), and the intercept
 //    planner finds a reachable intercept (checked at most every `feasibility_period`, cached).
 //  - begin()/goal(): mission::InterceptGuidance plans the intercept (earliest straight-enough
@@ -31,6 +31,7 @@
 #include "flytrap/core/validate.hpp"
 #include "flytrap/estimation/path_learning.hpp"
 #include "flytrap/mission/guidance.hpp"
+#include "flytrap/mission/learned_path.hpp"
 #include "flytrap/mission/predictive_intercept.hpp"
 
 namespace flytrap::mission {
@@ -91,13 +92,18 @@ struct InterceptStrategySettings {
 class InterceptCatchStrategy final : public CatchStrategy {
  public:
   explicit InterceptCatchStrategy(const InterceptStrategySettings& s = {})
-      : s_(s), learner_(s.learner), ig_(s.planner, s.guidance) {
+      : s_(s),
+        path_(LearnedPathSettings{.learner = s.learner,
+                                  .sample_period = s.sample_period,
+                                  .fit_period = s.fit_period,
+                                  .max_track_sigma = s.max_track_sigma}),
+        ig_(s.planner, s.guidance) {
     InterceptPlanner::reserve(probe_);
   }
   void reset() const {
-    learner_.reset();
+    path_.reset();
     ig_.reset();
-    next_sample_ = next_fit_ = next_feasible_check_ = -INFINITY;
+    next_feasible_check_ = -INFINITY;
     feasible_cache_ = false;
     correction_.setZero();
     last_plan_s_ = -INFINITY;
@@ -106,18 +112,10 @@ class InterceptCatchStrategy final : public CatchStrategy {
 
   void observe(const GuidanceInput& in) const override {
     const double t = in.time_s;
-    const TrackEstimate& tg = in.target;
-    if (tg.valid && tg.position_sigma < s_.max_track_sigma && tg.age_s < 0.5 && t >= next_sample_) {
-      (void)learner_.add(Stamp(t), tg.position);
-      next_sample_ = t + s_.sample_period;
-    }
-    if (t >= next_fit_ && learner_.size() >= s_.learner.min_points) {
-      learner_.fit();
-      next_fit_ = t + s_.fit_period;
-    }
+    path_.observe(t, in.target);
     // the measured ball against the learned prediction (the terminal correction)
-    if (learner_.last_fit().accepted && in.ball.valid && in.ball.age_s < s_.correction_fresh) {
-      Eigen::Vector3d d = in.ball.position - learner_.predict_ball(t, s_.planner.tether, s_.planner.gravity);
+    if (path_.accepted() && in.ball.valid && in.ball.age_s < s_.correction_fresh) {
+      Eigen::Vector3d d = in.ball.position - path_.learner().predict_ball(t, s_.planner.tether, s_.planner.gravity);
       if (d.norm() > s_.correction_max) d *= s_.correction_max / d.norm();
       const double k = std::clamp(0.05 / s_.correction_tau, 0.0, 1.0);  // observe() runs at 20 Hz
       correction_ += k * (d - correction_);
@@ -184,13 +182,13 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   [[nodiscard]] bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const override {
-    if (!learner_.last_fit().accepted) return false;
+    if (!path_.accepted()) return false;
     if (!in.ball.valid || !in.target.valid) return false;
     if (in.ball.position_sigma > s.catch_max_sigma || in.ball.age_s > 0.2) return false;
     if (in.time_s >= next_feasible_check_) {
       next_feasible_check_ = in.time_s + s_.feasibility_period;
       feasible_cache_ = static_cast<bool>(
-          ig_.planner().plan(learner_, in.time_s, in.position, in.velocity, Eigen::Vector3d::Zero(), probe_));
+          ig_.planner().plan(path_.learner(), in.time_s, in.position, in.velocity, Eigen::Vector3d::Zero(), probe_));
     }
     return feasible_cache_;
   }
@@ -209,8 +207,8 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   bool debug(double t, Eigen::Vector3d& planned, Eigen::Vector3d& predicted_ball) const override {
-    if (!learner_.last_fit().accepted) return false;
-    predicted_ball = learner_.predict_ball(t, s_.planner.tether, s_.planner.gravity);
+    if (!path_.accepted()) return false;
+    predicted_ball = path_.learner().predict_ball(t, s_.planner.tether, s_.planner.gravity);
     if (ig_.phase() == InterceptGuidance::Phase::Tracking) {
       Eigen::Vector3d v, a;
       ig_.plan().reference(t, planned, v, a);
@@ -220,14 +218,14 @@ class InterceptCatchStrategy final : public CatchStrategy {
     return true;
   }
 
-  [[nodiscard]] const est::PathLearner& learner() const { return learner_; }
+  [[nodiscard]] const est::PathLearner& learner() const { return path_.learner(); }
   [[nodiscard]] const InterceptGuidance& intercept_guidance() const { return ig_; }
   [[nodiscard]] const Eigen::Vector3d& correction() const { return correction_; }
   [[nodiscard]] const InterceptStrategySettings& settings() const { return s_; }
 
  private:
   bool update(const GuidanceInput& in) const {
-    const bool ok = ig_.update(learner_, in.time_s, in.position, in.velocity, Eigen::Vector3d::Zero());
+    const bool ok = ig_.update(path_.learner(), in.time_s, in.position, in.velocity, Eigen::Vector3d::Zero());
     const bool tracking = ok && ig_.phase() == InterceptGuidance::Phase::Tracking;
     if (ok) last_plan_s_ = in.time_s;
     if (tracking && std::isnan(first_plan_s_)) first_plan_s_ = in.time_s;
@@ -235,10 +233,10 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   InterceptStrategySettings s_;
-  mutable est::PathLearner learner_;
+  mutable LearnedTargetPath path_;
   mutable InterceptGuidance ig_;
   mutable InterceptPlan probe_;
-  mutable double next_sample_ = -INFINITY, next_fit_ = -INFINITY, next_feasible_check_ = -INFINITY;
+  mutable double next_feasible_check_ = -INFINITY;
   mutable bool feasible_cache_ = false;
   mutable Eigen::Vector3d correction_ = Eigen::Vector3d::Zero();
   mutable double last_plan_s_ = -INFINITY;

@@ -39,6 +39,7 @@
 #include "flytrap/mission/fsm.hpp"
 #include "flytrap/mission/guidance.hpp"
 #include "flytrap/mission/intercept_strategy.hpp"
+#include "flytrap/mission/learned_path.hpp"
 #include "flytrap/mission/reference.hpp"
 #include "flytrap/mission/search_pattern.hpp"
 #include "flytrap/sim/world.hpp"
@@ -108,6 +109,9 @@ struct MissionSettings {
   detail::PendulumBallFilterSettings ball_pendulum;  ///< tether_length set from the scenario
   InterceptStrategy strategy = InterceptStrategy::Chase;
   InterceptStrategySettings intercept;  ///< used when strategy == Intercept (arena, tether, gripper set from the scenario)
+  /// The chase's learned figure eight, for its turn guard (guidance.catch_turn_horizon) and the
+  /// attempt log's start_peak_accel_ahead (used when strategy == Chase and the guard is on)
+  LearnedPathSettings chase_path;
   bool end_at_catch = false;          ///< end the trial at SUCCESSFUL_CATCH (campaigns: no delivery / landing)
   bool use_true_state = false;        ///< bypass the estimator (debugging)
   double max_wall_s = 300.0;          ///< a trial using more wall time than this is ended
@@ -131,6 +135,7 @@ struct MissionSettings {
                             under("mission.ball_filter.", ball_filter.validate()),
                             under("mission.ball_pendulum.", ball_pendulum.validate()),
                             under("mission.intercept.learner.", intercept.learner.validate()),
+                            under("mission.chase_path.", chase_path.validate()),
                             under("mission.intercept.guidance.", intercept.guidance.validate())})
       if (!r) return r;
     if (Result r = intercept.validate(); !r) return r;
@@ -222,6 +227,10 @@ struct AttemptRecord {
   /// At the start: vehicle minus reference distance [m], |v - v_target| [m/s], the target
   /// estimate's horizontal acceleration [m/s^2]; the largest true target acceleration during it.
   double start_track_error = 0, start_rel_speed = 0, start_target_accel = 0, max_target_accel = 0;
+  /// At the start, the chase's turn guard's peak horizontal target acceleration (turn_ahead())
+  /// over the attempt's planned length (plan duration + catch_pass_time); NaN: the intercept,
+  /// the guard off, or it could not tell [m/s^2]
+  double start_peak_accel_ahead = NAN;
   /// At the closest approach: the goal's cage position minus the ball estimate, and the
   /// reference minus the goal (the reference filter's lag), same frame [m].
   double plan_along = 0, plan_cross = 0, plan_vertical = 0;
@@ -232,6 +241,11 @@ struct AttemptRecord {
   double vel_along = NAN, vel_cross = NAN, vel_vertical = NAN;
   double vel_rms_along = NAN, vel_rms_cross = NAN, vel_rms_vertical = NAN;
   PlanEnd end = PlanEnd::Running;  ///< why the plan ended (Running: it caught, or the state was left)
+  /// A catch in FOLLOW_SHORT_RANGE, just after a missed pass (the ball swung into the cage
+  /// after the attempt had ended): the FSM counts it as an attempt of its own
+  /// (actions::record_lucky_catch), and this record stands for it, starting and ending at the
+  /// catch.
+  bool after_pass = false;
   AttemptPlanStats plan_stats;     ///< what the strategy's planner did (intercept only)
 };
 
@@ -330,10 +344,18 @@ class MissionRunner {
       if (Result r = is.planner.validate(); !r) return r;
       if (Result r = is.learner.validate(); !r) return r;
       intercept_ = std::make_unique<InterceptCatchStrategy>(is);
+      chase_path_.reset();
       guidance_ = std::make_unique<Guidance>(ms_.guidance, search_, *intercept_);
     } else {
       intercept_.reset();
       guidance_ = std::make_unique<Guidance>(ms_.guidance, search_, chase_);
+      // the learner costs (in long trials most of the run time: docs/results.md, twentieth
+      // session), so it runs only for the turn guard
+      if (ms.guidance.catch_turn_horizon > 0)
+        chase_path_ = std::make_unique<LearnedTargetPath>(ms.chase_path);
+      else
+        chase_path_.reset();
+      turn_trend_ = TargetTurnTrend(ms.guidance.catch_turn_window);
     }
     fsm_ = StateMachine();
     ctx_ = FsmContext{};
@@ -660,6 +682,7 @@ class MissionRunner {
     const bool fired = fsm_.dispatch(e, ctx_);
     if (fired && fsm_.state() != before) {
       if (before == State::CATCH_BALL) close_attempt(e == Event::SUCCESSFUL_CATCH);
+      if (before == State::FOLLOW_SHORT_RANGE && e == Event::SUCCESSFUL_CATCH) record_catch_after_pass();
       on_state_entry();
     } else if (fired && e == Event::SUCCESSFUL_CATCH) {
       close_attempt(true);
@@ -685,6 +708,7 @@ class MissionRunner {
       a.start_track_error = (st_.last_ref - world_.interceptor().position).norm();
       a.start_rel_speed = (in.velocity - in.target.velocity).norm();
       a.start_target_accel = in.target.acceleration.head<2>().norm();
+      a.start_peak_accel_ahead = turn_ahead(world_.time(), st_.plan.duration + guidance_->settings().catch_pass_time);
       const Eigen::Vector3d ve = ball_velocity_error(world_.time());
       a.vel_start_along = ve.x();
       a.vel_start_cross = ve.y();
@@ -700,6 +724,16 @@ class MissionRunner {
       d.z() = 0;
       st_.burst_dir = d.norm() > 1e-6 ? Eigen::Vector3d(d.normalized()) : Eigen::Vector3d::UnitX();
     }
+  }
+
+  void record_catch_after_pass() {
+    AttemptRecord a;
+    a.start_s = a.end_s = world_.time();
+    a.caught = true;
+    a.after_pass = true;
+    a.min_ball_distance = ball_distance();
+    if (world_.stats().capture_relative_speed >= 0) a.relative_speed = world_.stats().capture_relative_speed;
+    result_.attempt_log.push_back(a);
   }
 
   void close_attempt(bool caught) {
@@ -736,7 +770,9 @@ class MissionRunner {
     if (s == State::LAND && world_.interceptor().on_ground && in_state > 1.0) dispatch(Event::LANDED);
     if (s == State::FOLLOW_SHORT_RANGE) {
       // level-triggered: BALL_DETECTED while the ball lock holds and the guard allows a catch
-      const GuidanceInput in = guidance_input(t);
+      GuidanceInput in = guidance_input(t);
+      const double horizon = guidance_->settings().catch_turn_horizon;
+      if (horizon > 0) in.target_peak_accel_ahead = turn_ahead(t, horizon);
       ctx_.catch_feasible = in_state > 1.0 && guidance_->strategy().feasible(in, guidance_->settings());
       if (events_.ball_locked() && ctx_.catch_feasible) dispatch(Event::BALL_DETECTED);
     }
@@ -822,9 +858,22 @@ class MissionRunner {
     return in;
   }
 
+  /// The chase's turn guard: the target's peak horizontal acceleration over [t, t + horizon], by
+  /// the learned figure eight once it is fitted, by the track's trend before; NaN: the
+  /// intercept, or neither can tell.
+  [[nodiscard]] double turn_ahead(double t, double horizon) const {
+    if (!chase_path_) return NAN;
+    return chase_path_->accepted() ? chase_path_->peak_accel_ahead(t, horizon)
+                                   : turn_trend_.peak_accel_ahead(t, horizon);
+  }
+
   void replan(double t) {
     const GuidanceInput in = guidance_input(t);
     guidance_->strategy().observe(in);
+    if (chase_path_) {
+      chase_path_->observe(t, in.target);
+      turn_trend_.observe(t, in.target, ms_.chase_path.max_track_sigma);
+    }
     const State s = fsm_.state();
     const Eigen::Vector3d pad(sc_.arena.takeoff_pad_center.x(), sc_.arena.takeoff_pad_center.y(), 0.0);
     const Eigen::Vector3d zone(sc_.arena.delivery_zone_center.x(), sc_.arena.delivery_zone_center.y(), 0.0);
@@ -1038,6 +1087,8 @@ class MissionRunner {
   SearchPattern search_;
   ChaseStrategy chase_;
   std::unique_ptr<InterceptCatchStrategy> intercept_;
+  std::unique_ptr<LearnedTargetPath> chase_path_;  ///< the chase's learned figure eight (null: intercept, guard off)
+  TargetTurnTrend turn_trend_;                     ///< ... and its turn guard's stand-in until it is fitted
   std::unique_ptr<Guidance> guidance_;
   StateMachine fsm_;
   FsmContext ctx_;

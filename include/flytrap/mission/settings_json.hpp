@@ -28,6 +28,27 @@ namespace flytrap::mission {
 
 namespace detail {
 
+/// The path learner's fields, as an object "learner" (the intercept's and the chase path's).
+template <class IO>
+void visit_learner(IO& io, est::PathLearnerSettings& l) {
+  io.object("learner", [&] {
+    io.field("capacity", l.capacity);
+    io.field("min_points", l.min_points);
+    io.field("speed_window_s", l.speed_window_s);
+    io.field("gauss_newton_iterations", l.gauss_newton_iterations);
+    io.field("warm_iterations", l.warm_iterations);
+    io.field("max_speed", l.max_speed);
+    io.field("plane_floor", l.plane_floor);
+    io.field("accept_rms", l.accept_rms);
+    io.field("accept_max", l.accept_max);
+    io.field("accept_coverage", l.accept_coverage);
+    io.field("accept_phase_rms", l.accept_phase_rms);
+    io.field("accept_outlier_fraction", l.accept_outlier_fraction);
+    io.field("min_size", l.min_size);
+    io.field("max_size", l.max_size);
+  });
+}
+
 /// Visits every tunable field of MissionSettings with a JsonReader or JsonWriter: one list of keys.
 template <class IO>
 void visit_mission_settings(IO& io, MissionSettings& m) {
@@ -70,6 +91,9 @@ void visit_mission_settings(IO& io, MissionSettings& m) {
     io.field("catch_plan_mean_speed", g.catch_plan_mean_speed);
     io.field("catch_pass_time", g.catch_pass_time);
     io.field("catch_max_target_accel", g.catch_max_target_accel);
+    io.field("catch_turn_horizon", g.catch_turn_horizon);
+    io.field("catch_turn_window", g.catch_turn_window);
+    io.field("catch_turn_max_accel", g.catch_turn_max_accel);
     io.field("catch_start_max_error", g.catch_start_max_error);
     io.field("catch_start_max_rel_speed", g.catch_start_max_rel_speed);
     io.field("balloon_standoff", g.balloon_standoff);
@@ -145,6 +169,13 @@ void visit_mission_settings(IO& io, MissionSettings& m) {
     io.field("max_age", p.max_age);
     io.field("max_substep", p.max_substep);
   });
+  io.object("chase_path", [&] {
+    auto& c = m.chase_path;
+    io.field("sample_period", c.sample_period);
+    io.field("fit_period", c.fit_period);
+    io.field("max_track_sigma", c.max_track_sigma);
+    visit_learner(io, c.learner);
+  });
   io.object("intercept", [&] {
     auto& i = m.intercept;
     io.field("sample_period", i.sample_period);
@@ -159,23 +190,7 @@ void visit_mission_settings(IO& io, MissionSettings& m) {
     io.field("correction_fresh", i.correction_fresh);
     io.field("stiffness", i.stiffness);
     io.field("lead_time", i.lead_time);
-    io.object("learner", [&] {
-      auto& l = i.learner;
-      io.field("capacity", l.capacity);
-      io.field("min_points", l.min_points);
-      io.field("speed_window_s", l.speed_window_s);
-      io.field("gauss_newton_iterations", l.gauss_newton_iterations);
-      io.field("warm_iterations", l.warm_iterations);
-      io.field("max_speed", l.max_speed);
-      io.field("plane_floor", l.plane_floor);
-      io.field("accept_rms", l.accept_rms);
-      io.field("accept_max", l.accept_max);
-      io.field("accept_coverage", l.accept_coverage);
-      io.field("accept_phase_rms", l.accept_phase_rms);
-      io.field("accept_outlier_fraction", l.accept_outlier_fraction);
-      io.field("min_size", l.min_size);
-      io.field("max_size", l.max_size);
-    });
+    visit_learner(io, i.learner);
     io.object("planner", [&] {
       auto& p = i.planner;
       io.field("t_min", p.t_min);
