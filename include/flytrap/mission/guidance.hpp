@@ -312,8 +312,9 @@ struct GuidanceInput {
   double yaw = 0.0;
   TrackEstimate target;
   TrackEstimate ball;
-  /// The target's largest horizontal acceleration over the next `catch_turn_horizon` seconds on
-  /// its learned figure eight (mission/learned_path.hpp); NaN: no accepted fit, or not asked for.
+  /// The target's largest horizontal acceleration over the next `catch_turn_horizon` seconds, by
+  /// its learned figure eight or, before a fit, its track's trend (MissionRunner::turn_ahead,
+  /// mission/learned_path.hpp); NaN: neither can tell, or not asked for.
   double target_peak_accel_ahead = NAN;
 };
 

@@ -95,9 +95,10 @@ class LearnedTargetPath {
 /// next `horizon` seconds is max(|a_n|, |a_n + j_n horizon|). On a figure eight the normal
 /// acceleration grows steadily from the crossing to a lobe's tip (v^2 times a curvature that is
 /// proportional to the distance from the centre), so its rate says whether a turn is coming.
-/// Offline, on 10 chase trials' logs (8 m/s, light wind), a 2 s window flagged 83 % of the
-/// moments with a turn over 3.5 m/s^2 in the next 3 s (none flagged by the current acceleration)
-/// and 11 % of the straight ones (peak under 2.5) at a 3 m/s^2 threshold.
+/// Offline, on 10 chase trials' logs (8 m/s, light wind, the guard off;
+/// scripts/turn_forecast_offline.py), a 2 s window flagged 83 % of the moments with a turn over
+/// 3.5 m/s^2 in the next 3 s (none flagged by the current acceleration) and 10 % of the straight
+/// ones (peak under 2.5) at a 3 m/s^2 threshold; 56 % and none at the guard's 4 m/s^2.
 class TargetTurnTrend {
  public:
   static constexpr int kCapacity = 128;  ///< samples kept (6.4 s at the 20 Hz guidance rate)
