@@ -24,9 +24,11 @@ namespace {
 // Re-chosen with the target filter's vertical jerk density (nineteenth session): 5 m/s 8 of 12,
 // none collides, the first seed 1 (seed 2 misses); 8 m/s 4 of 12, none collides, the first 3.
 // Re-checked with the chase's turn guard (twentieth session): 5 m/s 9 of 12, none collides, the
-// first seed 1; 8 m/s 6 of 12, none collides, the first 3.
+// first seed 1; 8 m/s 6 of 12, none collides, the first 3. Re-chosen with the target track fed
+// by box detections only (twenty-first session): 5 m/s 10 of 12, none collides, the first seed
+// 1; 8 m/s 7 of 12, none collides, the first 1.
 constexpr std::uint64_t kSeed5 = 1;
-constexpr std::uint64_t kSeed8 = 3;
+constexpr std::uint64_t kSeed8 = 1;
 constexpr std::uint64_t kSeedBalloons = 1;
 
 sim::Scenario scenario(std::uint64_t seed, double speed, double duration,
@@ -164,13 +166,14 @@ TEST(MissionClosedLoop, AReusedRunnerFliesASeedAsAFreshOne) {
 
 // A ball that swings into the cage just after a missed pass, in FOLLOW_SHORT_RANGE, is a catch the
 // FSM counts as an attempt of its own (actions::record_lucky_catch); the attempt log has a record
-// for it, so it holds one record per counted attempt. Seed 226 at 8 m/s in light wind is one
-// (found in `flytrap-mission --trials 300 --target-speed 8 --wind light --end-at-catch --json`:
-// 15 of those 300 trials end so).
+// for it, so it holds one record per counted attempt. Seed 524 at 8 m/s in light wind is one
+// (found in `flytrap-mission --seed 301 --trials 300 --target-speed 8 --wind light --duration 150
+// --end-at-catch --json`: 9 of those 300 trials end so within 45 s; seed 226 until the track
+// was fed by box detections only, twenty-first session).
 TEST(MissionClosedLoop, ACatchJustAfterAMissedPassHasARecordOfItsOwn) {
   MissionSettings ms;
   ms.end_at_catch = true;
-  const auto runner = run_runner(scenario(226, 8.0, 60.0, sim::WindPreset::Light), ms);
+  const auto runner = run_runner(scenario(524, 8.0, 150.0, sim::WindPreset::Light), ms);
   const TrialResult& r = runner->result();
   ASSERT_TRUE(r.caught) << r.end_reason;
   ASSERT_GE(r.attempt_log.size(), 2u);
@@ -185,6 +188,24 @@ TEST(MissionClosedLoop, ACatchJustAfterAMissedPassHasARecordOfItsOwn) {
   EXPECT_FALSE(missed.after_pass);
   EXPECT_LT(lucky.start_s - missed.end_s, 1.0);  // just after the pass
   EXPECT_GE(lucky.start_s, missed.end_s);
+}
+
+// The target track is never confidently wrong: whenever its sigma is under 1 m (what the path
+// learners and the turn trend accept), it is within 4 m of the truth (box ranging's along-ray
+// error at the follow distance is 16 % of a 4-10 m range). Before the track was fed by box-ranged
+// detections only, long-range false positives in different directions, each a ray through the
+// camera with a pseudo-range, pulled it onto the interceptor itself: on this seed from 5.5 s
+// on, 67 m from the target with a sigma of 0.44 m (docs/results.md, twenty-first session).
+TEST(MissionClosedLoop, TheTargetTrackIsNeverConfidentlyWrong) {
+  const auto runner = run_runner(scenario(29, 8.0, 60.0, sim::WindPreset::Light));
+  int confident = 0;
+  for (const auto& x : runner->log()) {
+    if (!(x.target_estimate_sigma < 1.0)) continue;  // NaN: no valid track
+    ++confident;
+    EXPECT_LT((x.target_estimate - x.target).norm(), 4.0)
+        << "at " << x.t << " s (" << mission::to_string(x.state) << "), sigma " << x.target_estimate_sigma;
+  }
+  EXPECT_GT(confident, 40);  // the target is tracked for a few seconds at least (20 Hz log)
 }
 
 TEST(MissionClosedLoop, BadInputIsReportedNotCrashed) {

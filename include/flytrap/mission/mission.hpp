@@ -513,6 +513,10 @@ class MissionRunner {
   [[nodiscard]] const TargetKeepOut& keepout() const { return keepout_; }
   /// The intercept strategy (null unless settings.strategy == Intercept).
   [[nodiscard]] const InterceptCatchStrategy* intercept() const { return intercept_.get(); }
+  /// The chase's learned target path (null for the intercept, or with the turn guard off).
+  [[nodiscard]] const LearnedTargetPath* chase_path() const { return chase_path_.get(); }
+  /// The chase's turn trend (empty for the intercept).
+  [[nodiscard]] const TargetTurnTrend& turn_trend() const { return turn_trend_; }
 
  private:
   // ---- own state ---------------------------------------------------------------------------
@@ -638,10 +642,13 @@ class MissionRunner {
         fr.uav = true;
         st_.last_uav_detection = ru.position;
         st_.has_uav_detection = true;
-        // point detections feed the filter only when it has nothing better
-        if (ru.ranged || !te.valid || te.position_sigma > 2.0) {
-          if (target_.update(f.stamp, ru.position, ru.covariance)) ++result_.detections_used;
-        }
+        // Only box-ranged detections feed the 3-D track. A point detection is a bearing with a
+        // pseudo-range (the assumed altitude, or half the maximum range): fused into the track,
+        // the rays of false positives in different directions, all through the camera, meet at
+        // the camera, and the track collapsed onto the interceptor itself with a sigma under
+        // 1 m (docs/results.md, twenty-first session). FOLLOW_LONG_RANGE and the gimbal use the
+        // point itself (last_uav_detection).
+        if (ru.ranged && target_.update(f.stamp, ru.position, ru.covariance)) ++result_.detections_used;
         if (ru.ranged && ms_.ball_model == BallModel::Pendulum) ball_pendulum_.update_carrier(f.stamp, ru.position, ru.covariance);
       }
       if (best_ball != nullptr) {
