@@ -1,5 +1,5 @@
 // Path learning cost: a warm refit after 0.5 s of new detections (the mission's replanning
-// cadence), and a prediction. Window sizes 300, 600, 1200 observations (20, 40, 80 s at 15 Hz) and
+// cadence), a cold one (while fits are rejected), and a prediction. Window sizes 300, 600, 1200 observations (20, 40, 80 s at 15 Hz) and
 // 4096, the learner's default capacity (the mission feeds it at 10 Hz: full after 410 s of track).
 #include <benchmark/benchmark.h>
 
@@ -32,22 +32,41 @@ struct Feed {
   }
 };
 
-void BM_PathLearnerWarmFit(benchmark::State& state) {
-  flytrap::est::PathLearnerSettings st;
-  st.capacity = static_cast<int>(state.range(0));
+// A full window (twice the capacity fed), then each iteration times one refit after ~0.5 s of
+// new detections (8 at 15 Hz).
+void refit_after_new_detections(benchmark::State& state, const flytrap::est::PathLearnerSettings& st) {
   auto learner = std::make_unique<PathLearner>(st);
   Feed feed;
   for (int i = 0; i < 2 * st.capacity; ++i) learner->add(Stamp(feed.tau), feed.next());
   learner->fit();
   for (auto _ : state) {
     state.PauseTiming();
-    for (int i = 0; i < 8; ++i) learner->add(Stamp(feed.tau), feed.next());  // ~0.5 s of detections
+    for (int i = 0; i < 8; ++i) learner->add(Stamp(feed.tau), feed.next());
     state.ResumeTiming();
     benchmark::DoNotOptimize(learner->fit());
   }
   state.counters["accepted"] = learner->last_fit().accepted;
+  state.counters["iterations"] = learner->last_fit().iterations;
+  state.counters["rms_m"] = learner->last_fit().rms;
+}
+
+void BM_PathLearnerWarmFit(benchmark::State& state) {
+  flytrap::est::PathLearnerSettings st;
+  st.capacity = static_cast<int>(state.range(0));
+  refit_after_new_detections(state, st);
 }
 BENCHMARK(BM_PathLearnerWarmFit)->Arg(300)->Arg(600)->Arg(1200)->Arg(4096)->Unit(benchmark::kMicrosecond);
+
+// A cold refit: what every refit costs while the fits are being rejected (a fit is warm-started
+// only from an accepted one). Here acceptance is made impossible (accept_rms = 1 mm), so each
+// fit() scans every stored point's curve parameter afresh and runs the cold Gauss-Newton.
+void BM_PathLearnerColdFit(benchmark::State& state) {
+  flytrap::est::PathLearnerSettings st;
+  st.capacity = static_cast<int>(state.range(0));
+  st.accept_rms = 1e-3;
+  refit_after_new_detections(state, st);
+}
+BENCHMARK(BM_PathLearnerColdFit)->Arg(300)->Arg(600)->Arg(1200)->Unit(benchmark::kMicrosecond);
 
 void BM_PathLearnerPredict(benchmark::State& state) {
   auto learner = std::make_unique<PathLearner>();

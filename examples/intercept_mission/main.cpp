@@ -270,6 +270,8 @@ nlohmann::json trial_json(const TrialResult& r) {
   j["solve_time_max_us"] = r.solve_time_max_us;
   j["controller_failures"] = r.controller_failures;
   j["estimator_restarts"] = r.estimator_restarts;
+  j["path_fits"] = r.path_fits;
+  j["path_fits_accepted"] = r.path_fits_accepted;
   nlohmann::json att = nlohmann::json::array();
   for (const auto& a : r.attempt_log) {
     att.push_back({{"start_s", a.start_s}, {"end_s", a.end_s}, {"caught", a.caught},
@@ -282,6 +284,7 @@ nlohmann::json trial_json(const TrialResult& r) {
                    {"start_relative_speed_mps", a.start_rel_speed},
                    {"start_target_accel_mps2", a.start_target_accel},
                    {"start_peak_accel_ahead_mps2", a.start_peak_accel_ahead},
+                   {"start_turn_forecast_mps2", a.start_turn_forecast},
                    {"max_target_accel_mps2", a.max_target_accel},
                    {"plan_error_along_cross_vertical_m", {a.plan_along, a.plan_cross, a.plan_vertical}},
                    {"reference_lag_along_cross_vertical_m", {a.lag_along, a.lag_cross, a.lag_vertical}},
@@ -471,6 +474,7 @@ void print_summary(const TrialResult& r, const sim::Scenario& sc, const char* st
   std::printf("  controller             : %ld calls, mean %.0f us, p99 %.0f us, max %.0f us, %ld fallbacks\n",
               r.controller_calls, r.solve_time_mean_us, r.solve_time_p99_us, r.solve_time_max_us, r.controller_failures);
   std::printf("  estimator restarts     : %d\n", r.estimator_restarts);
+  std::printf("  path fits accepted     : %d of %d\n", r.path_fits_accepted, r.path_fits);
   std::printf("  real-time factor       : %.1fx (%.1f s wall)\n", r.realtime_factor, r.wall_time_s);
 }
 

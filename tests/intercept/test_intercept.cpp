@@ -353,12 +353,22 @@ TEST(LearnedTargetPath, PeakAccelAheadIsTheTurnComingOnTheFittedFigureEight) {
   EXPECT_LT(lo, 2.5);  // the windows span straight and turning stretches
   EXPECT_GT(hi, 5.0);
   EXPECT_LT(worst, 0.15);  // measured 0.02
+  // the refit count: every fit_period (0.5 s, or the next 20 Hz sample after it) once
+  // min_points (150) samples are in, sampled every 0.1 s or the next sample after it (15-23 s
+  // in), until 85 s: 124-141 refits (129 here); every one from 40 s on was accepted (above)
+  EXPECT_GE(path.fits(), 120);
+  EXPECT_LE(path.fits(), 141);
+  EXPECT_GE(path.accepted_fits(), 90);
+  EXPECT_LE(path.accepted_fits(), path.fits());
   // a target estimate too uncertain is not learned from; a zero horizon is the current point
   const int before = path.learner().size();
   target.position_sigma = 2.0;
   path.observe(86.0, target);
   EXPECT_EQ(path.learner().size(), before);
   EXPECT_NEAR(path.peak_accel_ahead(80.0, 0.0), path.learner().predict_target(80.0).a.head<2>().norm(), 1e-12);
+  path.reset();
+  EXPECT_EQ(path.fits(), 0);
+  EXPECT_EQ(path.accepted_fits(), 0);
 }
 
 TEST(LearnedTargetPath, ObserveAndPeakAccelAheadAllocateNothingNorDoesTheTurnTrend) {

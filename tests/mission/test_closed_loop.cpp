@@ -30,6 +30,7 @@ namespace {
 constexpr std::uint64_t kSeed5 = 1;
 constexpr std::uint64_t kSeed8 = 1;
 constexpr std::uint64_t kSeedBalloons = 1;
+constexpr std::uint64_t kSeedTurns = 304;
 
 sim::Scenario scenario(std::uint64_t seed, double speed, double duration,
                        sim::WindPreset wind = sim::WindPreset::Calm) {
@@ -208,6 +209,30 @@ TEST(MissionClosedLoop, TheTargetTrackIsNeverConfidentlyWrong) {
   EXPECT_GT(confident, 40);  // the target is tracked for a few seconds at least (20 Hz log)
 }
 
+// The chase's turn guard is wired to the runner's forecast: no attempt starts while the target's
+// peak acceleration over the next catch_turn_horizon seconds (the learned figure eight once it is
+// fitted, the track's trend before: MissionRunner::turn_ahead) is forecast over
+// catch_turn_max_accel. (Compiled with the forecast left out of the guard's input, this seed
+// starts an attempt at 99.3 s into a forecast of 4.27 m/s^2. The seed: 6 attempts with a forecast
+// and no catch in `flytrap-mission --seed 301 --trials 300 --target-speed 8 --wind light
+// --duration 150 --end-at-catch`, twenty-second session.)
+TEST(MissionClosedLoop, NoChaseAttemptStartsIntoAForecastTurn) {
+  const MissionSettings ms;
+  const auto runner = run_runner(scenario(kSeedTurns, 8.0, 150.0, sim::WindPreset::Light), ms);
+  int forecast = 0;
+  for (const auto& a : runner->result().attempt_log) {
+    if (a.after_pass) continue;  // not started by the guard
+    if (!std::isfinite(a.start_turn_forecast)) continue;  // neither forecast could tell
+    ++forecast;
+    EXPECT_LE(a.start_turn_forecast, ms.guidance.catch_turn_max_accel) << "attempt at " << a.start_s << " s";
+  }
+  EXPECT_GE(forecast, 3);
+  // the guard's learner ran and its counts reached the trial's result
+  ASSERT_NE(runner->chase_path(), nullptr);
+  EXPECT_EQ(runner->result().path_fits, runner->chase_path()->fits());
+  EXPECT_GT(runner->result().path_fits, 0);
+}
+
 TEST(MissionClosedLoop, BadInputIsReportedNotCrashed) {
   auto runner = std::make_unique<MissionRunner>();
   sim::Scenario sc = scenario(1, 5.0, 30.0);
@@ -320,6 +345,9 @@ TEST(MissionClosedLoop, InterceptCatchesAt8mpsLightWind) {
   // guard's fix, a detector's BALL_DETECTED started attempts with no fit, which never planned)
   for (const auto& a : r.attempt_log)
     EXPECT_GE(a.plan_stats.plans + a.plan_stats.plan_failures, 1) << "attempt at " << a.start_s << " s";
+  // ... and the trial's fit counts say so (the counters are the runner's learner's)
+  EXPECT_GE(r.path_fits_accepted, 1);
+  EXPECT_LE(r.path_fits_accepted, r.path_fits);
   EXPECT_EQ(r.end_reason, "caught");
   ASSERT_FALSE(r.attempt_log.empty());
   EXPECT_TRUE(r.attempt_log.back().caught);

@@ -79,6 +79,34 @@ TEST(PathLearner, RecoversKnownLemniscateFromNoisySamples) {
   EXPECT_GT(fit.coverage, 0.95);
 }
 
+// The Gauss-Newton stop (shape_tolerance, relative decrease of the squared-distance sum): a
+// cold fit stops well before its 25 iterations and lands where running all of them does. Near the
+// minimum a cost left on the table of dC moves a parameter by about sqrt(2 dC / h), h ~ the
+// number of points per m^2: here a few millimetres at most. A stop 200 times looser (2 % of
+// the sum) already moves the centre by 1.2 cm and fails the 1 cm bound.
+TEST(PathLearner, ColdFitStopsWhenConvergedWhereAllIterationsLand) {
+  const Lemniscate c = truth_curve(10, 30, 35, 35);
+  const Track tr = simulate(c, 8.0, 60.0, 15.0, 0.15, 0.03, 11);
+  PathLearnerSettings all;
+  all.shape_tolerance = 0.0;
+  auto stopped = std::make_unique<PathLearner>();
+  auto full = std::make_unique<PathLearner>(all);
+  for (size_t i = 0; i < tr.tau.size(); ++i) {
+    ASSERT_TRUE(stopped->add(Stamp(tr.tau[i]), tr.measured[i]));
+    ASSERT_TRUE(full->add(Stamp(tr.tau[i]), tr.measured[i]));
+  }
+  const auto& a = stopped->fit();
+  const auto& b = full->fit();
+  ASSERT_TRUE(a.accepted) << a.message.c_str();
+  ASSERT_TRUE(b.accepted) << b.message.c_str();
+  EXPECT_LE(a.iterations + 8, b.iterations) << a.iterations << " against " << b.iterations;
+  EXPECT_LT((a.curve.center - b.curve.center).norm(), 0.01);
+  EXPECT_NEAR(a.curve.a, b.curve.a, 0.01);
+  EXPECT_NEAR(a.curve.b, b.curve.b, 0.01);
+  EXPECT_NEAR(a.rms, b.rms, 1e-3);
+  EXPECT_NEAR(a.speed, b.speed, 1e-3);
+}
+
 TEST(PathLearner, AspectRatioAndPartialCoverage) {
   // a flatter figure eight, observed for only 70 % of one loop: the fit still converges on the
   // shape but the coverage rule must flag insufficient coverage when it is below the limit.

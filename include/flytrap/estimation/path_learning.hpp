@@ -100,6 +100,11 @@ struct PathLearnerSettings {
   double speed_window_s = 20.0;   ///< phase/speed fitted over the most recent window
   int gauss_newton_iterations = 25;  ///< cold start (first fit)
   int warm_iterations = 4;           ///< later fits start from the previous one
+  /// Gauss-Newton stops when an iteration lowers the squared-distance sum by less than this
+  /// fraction of it (0: runs every iteration). Without it a cold fit ran all 25 iterations and
+  /// a warm one all 4: over 1200 samples 7.4 -> 5.5 ms cold, 1.9 -> 0.9 ms warm
+  /// (bench_path_learning, docs/results.md twenty-second session), the fits within millimetres.
+  double shape_tolerance = 1e-4;
   double max_speed = 15.0;        ///< plausible target speed (m/s), bounds parameter tracking
   double plane_floor = 0.3;       ///< minimum plane-outlier threshold (m)
   // acceptance
@@ -119,6 +124,7 @@ struct PathLearnerSettings {
                         check_positive(accept_rms, "accept_rms"), check_positive(accept_max, "accept_max"),
                         check_in_range(accept_coverage, 0.0, 1.0, "accept_coverage"),
                         check_positive(accept_phase_rms, "accept_phase_rms"),
+                        check_in_range(shape_tolerance, 0.0, 1.0, "shape_tolerance"),
                         check_positive(min_size, "min_size"), check_positive(max_size - min_size, "max_size - min_size")});
   }
 };
@@ -375,13 +381,13 @@ class PathLearner {
 
   // Newton on d(t) = |model(t) - q|^2, kept within +-window of t0
   static double refine(const Eigen::Matrix<double, 5, 1>& z, const Eigen::Vector2d& q, double t0, double window) {
+    const double c = std::cos(z(2)), s = std::sin(z(2));
+    Eigen::Matrix2d Rot;
+    Rot << c, -s, s, c;
     double t = t0;
     for (int it = 0; it < 8; ++it) {
       Eigen::Vector2d L, dL, ddL;
       Lemniscate::shape(t, z(3), z(4), L, &dL, &ddL);
-      const double c = std::cos(z(2)), s = std::sin(z(2));
-      Eigen::Matrix2d Rot;
-      Rot << c, -s, s, c;
       const Eigen::Vector2d r = z.head<2>() + Rot * L - q;
       const Eigen::Vector2d d1 = Rot * dL, d2 = Rot * ddL;
       const double g = r.dot(d1);
@@ -452,6 +458,7 @@ class PathLearner {
     double lambda = 1e-3;
     double cost = residual_cost(z);
     int it = 0;
+    bool stopped = false;
     for (; it < max_iterations; ++it) {
       Eigen::Matrix<double, 5, 5> H = Eigen::Matrix<double, 5, 5>::Zero();
       Eigen::Matrix<double, 5, 1> g = Eigen::Matrix<double, 5, 1>::Zero();
@@ -476,17 +483,20 @@ class PathLearner {
         if (c < cost) {
           z = zn;
           lambda = std::max(lambda * 0.3, 1e-9);
-          improved = std::abs(cost - c) > 1e-12 * (1 + cost);
+          improved = cost - c > std::max(settings_.shape_tolerance * cost, 1e-12 * (1 + cost));
           cost = c;
           break;
         }
         restore_params();
         lambda *= 10;
       }
-      if (!improved) break;
+      if (!improved) {
+        stopped = true;
+        break;
+      }
     }
     shape_ = z;
-    out.iterations += it;
+    out.iterations += stopped ? it + 1 : it;  // the stopping iteration was solved too
     // express the fit in world terms: in-plane centre offset and rotation
     out.curve.center = plane_origin_ + z(0) * out.curve.e1 + z(1) * out.curve.e2;
     out.curve.theta = z(2);

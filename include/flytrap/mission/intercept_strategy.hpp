@@ -219,6 +219,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   [[nodiscard]] const est::PathLearner& learner() const { return path_.learner(); }
+  [[nodiscard]] const LearnedTargetPath& path() const { return path_; }
   [[nodiscard]] const InterceptGuidance& intercept_guidance() const { return ig_; }
   [[nodiscard]] const Eigen::Vector3d& correction() const { return correction_; }
   [[nodiscard]] const InterceptStrategySettings& settings() const { return s_; }

@@ -51,6 +51,7 @@ class LearnedTargetPath {
   void reset() {
     learner_.reset();
     next_sample_ = next_fit_ = -INFINITY;
+    fits_ = accepted_fits_ = 0;
   }
 
   /// One guidance tick at time t: sample the target estimate (valid, sigma under
@@ -61,12 +62,16 @@ class LearnedTargetPath {
       next_sample_ = t + s_.sample_period;
     }
     if (t >= next_fit_ && learner_.size() >= s_.learner.min_points) {
-      learner_.fit();
+      accepted_fits_ += learner_.fit().accepted ? 1 : 0;
+      ++fits_;
       next_fit_ = t + s_.fit_period;
     }
   }
 
   [[nodiscard]] bool accepted() const { return learner_.last_fit().accepted; }
+  /// Refits since construction or reset(), and how many of them were accepted.
+  [[nodiscard]] int fits() const { return fits_; }
+  [[nodiscard]] int accepted_fits() const { return accepted_fits_; }
 
   /// The largest horizontal acceleration of the target on the fitted path over [t, t + horizon]
   /// (sampled every `step` seconds, both ends included); NaN without an accepted fit.
@@ -86,6 +91,7 @@ class LearnedTargetPath {
   LearnedPathSettings s_;
   est::PathLearner learner_;
   double next_sample_ = -INFINITY, next_fit_ = -INFINITY;
+  int fits_ = 0, accepted_fits_ = 0;
 };
 
 /// The target's coming turn from its recent track alone, for when no figure eight is fitted yet

@@ -231,6 +231,9 @@ struct AttemptRecord {
   /// over the attempt's planned length (plan duration + catch_pass_time); NaN: the intercept,
   /// the guard off, or it could not tell [m/s^2]
   double start_peak_accel_ahead = NAN;
+  /// At the start, the forecast the turn guard compared with catch_turn_max_accel: the same
+  /// peak over catch_turn_horizon; NaN as above [m/s^2]
+  double start_turn_forecast = NAN;
   /// At the closest approach: the goal's cage position minus the ball estimate, and the
   /// reference minus the goal (the reference filter's lag), same frame [m].
   double plan_along = 0, plan_cross = 0, plan_vertical = 0;
@@ -282,6 +285,11 @@ struct TrialResult {
   double solve_time_p99_us = 0;
   long controller_failures = 0;
   int estimator_restarts = 0;
+  /// The learned figure eight (the intercept's, or the chase's turn guard's): refits, and how
+  /// many were accepted. Rejected ones leave the intercept without a plan and the guard on the
+  /// track's trend, and each refit after a rejection is a cold one.
+  int path_fits = 0;
+  int path_fits_accepted = 0;
   long frames = 0;
   long detections_used = 0;
   int transitions = 0;
@@ -716,6 +724,7 @@ class MissionRunner {
       a.start_rel_speed = (in.velocity - in.target.velocity).norm();
       a.start_target_accel = in.target.acceleration.head<2>().norm();
       a.start_peak_accel_ahead = turn_ahead(world_.time(), st_.plan.duration + guidance_->settings().catch_pass_time);
+      a.start_turn_forecast = turn_ahead(world_.time(), guidance_->settings().catch_turn_horizon);
       const Eigen::Vector3d ve = ball_velocity_error(world_.time());
       a.vel_start_along = ve.x();
       a.vel_start_cross = ve.y();
@@ -1052,6 +1061,10 @@ class MissionRunner {
     result_.end_reason = reason;
     result_.finished = reason == "done";
     result_.sim_time_s = world_.time();
+    if (const LearnedTargetPath* path = intercept_ ? &intercept_->path() : chase_path_.get()) {
+      result_.path_fits = path->fits();
+      result_.path_fits_accepted = path->accepted_fits();
+    }
     result_.wall_time_s = wall_.elapsed_s();
     result_.realtime_factor = result_.wall_time_s > 0 ? result_.sim_time_s / result_.wall_time_s : 0.0;
     result_.caught = world_.ball_caught();
