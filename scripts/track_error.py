@@ -8,6 +8,10 @@ keep-out and the box association trust, so its p99 should be a few metres at mos
 twenty-first session found p90 15 m, p99 41 m there before only box-ranged detections fed the
 track (docs/results.md).
 
+The last columns normalise each error by its own sigma. `tsig` is the largest axis's sigma, so
+for an honest Gaussian track error / sigma is at most chi with 3 degrees of freedom: p50 1.54,
+p90 2.50, p99 3.37 when all three axes are that uncertain, less when the others are smaller.
+
 usage: scripts/track_error.py DIR/trajectory.csv [...]
 """
 import csv
@@ -26,6 +30,7 @@ def main(paths):
     if not paths:
         sys.exit(__doc__)
     errors = {b: [] for b in BINS}
+    ratios = {b: [] for b in BINS}
     wrong = 0
     for path in paths:
         with open(path, newline="") as f:
@@ -38,18 +43,21 @@ def main(paths):
                 for lo, hi in BINS:
                     if lo <= sigma < hi:
                         errors[(lo, hi)].append(err)
+                        ratios[(lo, hi)].append(err / sigma if sigma > 0 else math.inf)
                 if sigma < 1.0 and err > FAR:
                     wrong += 1
     print(f"{len(paths)} files")
-    print("| track sigma | samples | p50 error | p90 error | p99 error | max error |")
-    print("|---|---|---|---|---|---|")
+    print("| track sigma | samples | p50 error | p90 error | p99 error | max error | error / sigma p50, p90, p99 |")
+    print("|---|---|---|---|---|---|---|")
     for lo, hi in BINS:
         e = sorted(errors[(lo, hi)])
         if not e:
-            print(f"| {lo:g}-{hi:g} m | 0 | | | | |")
+            print(f"| {lo:g}-{hi:g} m | 0 | | | | | |")
             continue
         cells = " | ".join(f"{percentile(e, q):.2f} m" for q in (0.5, 0.9, 0.99))
-        print(f"| {lo:g}-{hi:g} m | {len(e)} | {cells} | {e[-1]:.2f} m |")
+        r = sorted(ratios[(lo, hi)])
+        norm = ", ".join(f"{percentile(r, q):.2f}" for q in (0.5, 0.9, 0.99))
+        print(f"| {lo:g}-{hi:g} m | {len(e)} | {cells} | {e[-1]:.2f} m | {norm} |")
     print(f"samples with sigma under 1 m and an error over {FAR:g} m: {wrong}")
 
 

@@ -100,7 +100,7 @@ list(GET lines 0 header)
 list(GET lines 1 row)
 set(want "t,state,state_id,x,y,z,vx,vy,vz,speed,tx,ty,tz,bx,by,bz,ex,ey,ball_distance,clearance,solve_us,"
          "ball_est_valid,tvx,tvy,tvz,refx,refy,refz,planx,plany,planz,pbx,pby,pbz,debug_valid,bex,bey,bez,"
-         "rvx,rvy,rvz,gx,gy,gz,tex,tey,tez,tsig,ceil,ez")
+         "rvx,rvy,rvz,gx,gy,gz,tex,tey,tez,tsig,ceil,ez,tage")
 string(CONCAT want ${want})
 if(NOT header STREQUAL want)
   fail("trajectory.csv header changed (docs/mission.md documents it):\n  got  ${header}\n  want ${want}")

@@ -272,6 +272,11 @@ nlohmann::json trial_json(const TrialResult& r) {
   j["estimator_restarts"] = r.estimator_restarts;
   j["path_fits"] = r.path_fits;
   j["path_fits_accepted"] = r.path_fits_accepted;
+  const mission::FitRejections& fr = r.path_fit_rejections;
+  j["path_fit_rejections"] = {{"rms", fr.rms},           {"max_distance", fr.max_distance},
+                              {"coverage", fr.coverage}, {"phase_rms", fr.phase_rms},
+                              {"outliers", fr.outliers}, {"non_finite", fr.non_finite},
+                              {"other", fr.other}};
   nlohmann::json att = nlohmann::json::array();
   for (const auto& a : r.attempt_log) {
     att.push_back({{"start_s", a.start_s}, {"end_s", a.end_s}, {"caught", a.caught},
@@ -400,7 +405,7 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
   }
   f << "t,state,state_id,x,y,z,vx,vy,vz,speed,tx,ty,tz,bx,by,bz,ex,ey,ball_distance,clearance,solve_us,"
        "ball_est_valid,tvx,tvy,tvz,refx,refy,refz,planx,plany,planz,pbx,pby,pbz,debug_valid,bex,bey,bez,"
-       "rvx,rvy,rvz,gx,gy,gz,tex,tey,tez,tsig,ceil,ez\n";
+       "rvx,rvy,rvz,gx,gy,gz,tex,tey,tez,tsig,ceil,ez,tage\n";
   const auto& L = m.log();
   for (std::size_t i = 0; i < L.size(); ++i) {
     const auto& s = L[i];
@@ -410,7 +415,7 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
     std::snprintf(line, sizeof line,
                   "%.3f,%s,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.4f,%.3f,"
                   "%.1f,%d,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%d,%.3f,%.3f,%.3f,"
-                  "%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n",
+                  "%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f,%.3f\n",
                   s.t, std::string(mission::to_string(s.state)).c_str(), static_cast<int>(s.state), s.interceptor.x(),
                   s.interceptor.y(), s.interceptor.z(), s.interceptor_velocity.x(), s.interceptor_velocity.y(),
                   s.interceptor_velocity.z(), s.speed, s.target.x(), s.target.y(), s.target.z(), s.ball.x(), s.ball.y(),
@@ -421,7 +426,7 @@ bool write_logs(const std::string& dir, const MissionRunner& m, std::string& err
                   s.ball_estimate.y(), s.ball_estimate.z(), s.reference_velocity.x(), s.reference_velocity.y(),
                   s.reference_velocity.z(), s.goal.x(), s.goal.y(), s.goal.z(), s.target_estimate.x(),
                   s.target_estimate.y(), s.target_estimate.z(), s.target_estimate_sigma, s.ceiling,
-                  s.estimate.z());
+                  s.estimate.z(), s.target_estimate_age);
     f << line;
   }
   f.close();
@@ -475,6 +480,11 @@ void print_summary(const TrialResult& r, const sim::Scenario& sc, const char* st
               r.controller_calls, r.solve_time_mean_us, r.solve_time_p99_us, r.solve_time_max_us, r.controller_failures);
   std::printf("  estimator restarts     : %d\n", r.estimator_restarts);
   std::printf("  path fits accepted     : %d of %d\n", r.path_fits_accepted, r.path_fits);
+  if (r.path_fits > r.path_fits_accepted) {
+    const mission::FitRejections& fr = r.path_fit_rejections;
+    std::printf("  path fits failing      : rms %d, max distance %d, coverage %d, phase rms %d, outliers %d, other %d\n",
+                fr.rms, fr.max_distance, fr.coverage, fr.phase_rms, fr.outliers, fr.non_finite + fr.other);
+  }
   std::printf("  real-time factor       : %.1fx (%.1f s wall)\n", r.realtime_factor, r.wall_time_s);
 }
 

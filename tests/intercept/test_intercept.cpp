@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <random>
 
@@ -369,6 +370,32 @@ TEST(LearnedTargetPath, PeakAccelAheadIsTheTurnComingOnTheFittedFigureEight) {
   path.reset();
   EXPECT_EQ(path.fits(), 0);
   EXPECT_EQ(path.accepted_fits(), 0);
+}
+
+TEST(LearnedTargetPath, CountsTheRejectedRefitsByTheTestTheyFailed) {
+  // A target circling (radius 20 m, 8 m/s, 0.1 m noise): no figure eight fits a circle, every
+  // refit is rejected, and each is counted under the tests it failed (the per-trial JSON's
+  // path_fit_rejections). The circle's best lemniscate leaves points metres off: every refit
+  // fails the max-distance test.
+  flytrap::mission::LearnedTargetPath path;
+  flytrap::mission::TrackEstimate target = tracked_target();
+  std::mt19937 rng(9);
+  std::normal_distribution<double> n01(0, 0.1);
+  for (int k = 0; k < 900; ++k) {  // 45 s at 20 Hz: refits from 15 s (150 samples at 10 Hz) on
+    const double t = k / 20.0, ang = 8.0 * t / 20.0;
+    target.position = Eigen::Vector3d(50 + 20 * std::cos(ang) + n01(rng), 20 + 20 * std::sin(ang) + n01(rng), 12);
+    path.observe(t, target);
+  }
+  const flytrap::mission::FitRejections& rj = path.rejections();
+  ASSERT_GT(path.fits(), 40);
+  EXPECT_EQ(path.accepted_fits(), 0);
+  EXPECT_EQ(rj.max_distance, path.fits());
+  EXPECT_LE(rj.rms, path.fits());
+  EXPECT_EQ(rj.non_finite + rj.other, 0);
+  std::printf("%d refits rejected: rms %d, max distance %d, coverage %d, phase rms %d, outliers %d\n", path.fits(),
+              rj.rms, rj.max_distance, rj.coverage, rj.phase_rms, rj.outliers);
+  path.reset();
+  EXPECT_EQ(path.rejections().max_distance + path.rejections().rms + path.rejections().coverage, 0);
 }
 
 TEST(LearnedTargetPath, ObserveAndPeakAccelAheadAllocateNothingNorDoesTheTurnTrend) {

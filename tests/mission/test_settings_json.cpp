@@ -80,6 +80,8 @@ TEST(MissionSettingsJson, BadKeysTypesAndValuesNameTheKeyAndChangeNothing) {
       {R"({"guidance": {"v_max": -1}})", "mission.guidance.v_max"},
       {R"({"intercept": {"learner": {"min_points": 5}}})", "mission.intercept.learner.min_points"},
       {R"({"chase_path": {"learner": {"capacity": 8}}})", "mission.chase_path.learner.capacity"},
+      {R"({"chase_path": {"learner": {"shape_tolerance": 2}}})", "mission.chase_path.learner.shape_tolerance"},
+      {R"({"intercept": {"learner": {"shape_tolerance": -1e-4}}})", "mission.intercept.learner.shape_tolerance"},
       {R"({"chase_path": {"fit_period": 0}})", "mission.chase_path.fit_period"},
       {R"({"guidance": {"catch_turn_horizon": -1}})", "mission.guidance.catch_turn_horizon"},
       {R"({"intercept": {"guidance": {"replan_period": 0}}})", "mission.intercept.guidance.replan_period"},

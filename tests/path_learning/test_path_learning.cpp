@@ -3,6 +3,7 @@
 // simulated tracks; non-lemniscate tracks are rejected by the quality rule.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <memory>
 #include <numbers>
@@ -29,6 +30,16 @@ Track simulate(const Lemniscate& c, double speed, double duration, double rate, 
                double outlier_fraction, unsigned seed, double t0 = 0.3, double jitter = 0.0) {
   return flytrap::test::simulate_track(c, speed, duration, rate, noise, outlier_fraction, seed, t0, jitter);
 }
+
+// The mission's learner (LearnedPathSettings' defaults: 1200 samples kept, fits from 150 on) and
+// a curve the size of 8 m/s light seed 92's (a 41 m, b 47.7 m).
+PathLearnerSettings mission_learner() {
+  PathLearnerSettings st;
+  st.capacity = 1200;
+  st.min_points = 150;
+  return st;
+}
+Lemniscate seed92_curve() { return truth_curve(8, 25, 41, 47.7); }
 
 double angle_between(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized()))));
@@ -60,6 +71,7 @@ TEST(PathLearner, RecoversKnownLemniscateFromNoisySamples) {
   const auto& fit = learner->fit();
   ASSERT_TRUE(fit.accepted) << fit.message.c_str();
   EXPECT_EQ(fit.status, flytrap::Status::Converged);
+  EXPECT_EQ(fit.failed, 0u);
   // plane within 0.5 degrees, centre within 0.3 m, size within 1 %
   EXPECT_LT(angle_between(fit.curve.normal(), c.normal()) * 180 / std::numbers::pi, 0.5);
   EXPECT_LT((fit.curve.center - c.center).norm(), 0.3);
@@ -107,6 +119,63 @@ TEST(PathLearner, ColdFitStopsWhenConvergedWhereAllIterationsLand) {
   EXPECT_NEAR(a.speed, b.speed, 1e-3);
 }
 
+// A cold fit starts from the samples' robust extents. A track that saw one lobe a quarter as
+// often as the other (the interceptor follows the target around one end of the arena more)
+// moved the centroid, the old start, metres towards the other lobe; from there the fit never
+// found the curve: 0 of these 20 accepted (8 m/s light seed 92 flew 638 s without an accepted
+// fit, docs/results.md). The curve is the size of that seed's (a 41 m, b 47.7 m), sampled as
+// the mission samples it (10 Hz, 1200 kept, noise 0.3 m).
+TEST(PathLearner, ColdFitFindsAFigureEightWhoseLobesWereSeenUnequally) {
+  const PathLearnerSettings st = mission_learner();
+  const Lemniscate c = seed92_curve();
+  for (unsigned seed = 1; seed <= 20; ++seed) {
+    const Track tr = simulate(c, 8.0, 150.0, 10.0, 0.3, 0.0, seed);
+    auto learner = std::make_unique<PathLearner>(st);
+    int kept_b = 0;
+    for (size_t i = 0; i < tr.tau.size(); ++i) {
+      const bool lobe_b = (tr.truth[i] - c.center).dot(c.axis_u()) < 0;
+      if (lobe_b && kept_b++ % 4 != 0) continue;
+      ASSERT_TRUE(learner->add(Stamp(tr.tau[i]), tr.measured[i]));
+    }
+    const auto& fit = learner->fit();
+    ASSERT_TRUE(fit.accepted) << "seed " << seed << ": " << fit.message.c_str();
+    EXPECT_LT((fit.curve.center - c.center).norm(), 0.2) << seed;
+    EXPECT_NEAR(fit.curve.a, c.a, 0.01 * c.a) << seed;
+    EXPECT_NEAR(fit.curve.b, c.b, 0.01 * c.b) << seed;
+  }
+}
+
+// The curve parameters follow each branch in time order; after a gap they start from the
+// closest point. A track that resumes right at the crossing starts on either branch, and a
+// start on the wrong one was followed outwards, metres off, fit after fit (a sample 3.9 m off at
+// its parameter was 0.06 m from the curve on the other branch). Here the track is lost for
+// 1.5 s before each pass of the crossing: without moving such points to their closest
+// parameter none of these 10 fits is accepted, with one round of it 8, with the three rounds 10.
+// The phase line skips the points whose arc length jumps further than the target can fly:
+// without that, a jump of half the perimeter at the crossing gives seed 1 a phase rms of 60 m.
+TEST(PathLearner, ColdFitRecoversTheBranchesWhenTheTrackResumesAtTheCrossing) {
+  const PathLearnerSettings st = mission_learner();
+  const Lemniscate c = seed92_curve();
+  for (unsigned seed = 1; seed <= 10; ++seed) {
+    const Track tr = simulate(c, 8.0, 150.0, 10.0, 0.2, 0.0, seed);
+    std::vector<double> passes;
+    for (size_t i = 0; i < tr.tau.size(); ++i)
+      if ((tr.truth[i] - c.center).norm() < 0.45) passes.push_back(tr.tau[i]);
+    ASSERT_GE(passes.size(), 8u);
+    auto learner = std::make_unique<PathLearner>(st);
+    for (size_t i = 0; i < tr.tau.size(); ++i) {
+      const bool lost = std::any_of(passes.begin(), passes.end(),
+                                    [&](double p) { return tr.tau[i] > p - 1.5 && tr.tau[i] < p - 0.01; });
+      if (!lost) ASSERT_TRUE(learner->add(Stamp(tr.tau[i]), tr.measured[i]));
+    }
+    const auto& fit = learner->fit();
+    ASSERT_TRUE(fit.accepted) << "seed " << seed << ": " << fit.message.c_str();
+    EXPECT_LT((fit.curve.center - c.center).norm(), 0.2) << seed;
+    EXPECT_LT(fit.phase_rms, 0.5) << seed;
+    EXPECT_NEAR(std::abs(fit.speed), 8.0, 0.1) << seed;
+  }
+}
+
 TEST(PathLearner, AspectRatioAndPartialCoverage) {
   // a flatter figure eight, observed for only 70 % of one loop: the fit still converges on the
   // shape but the coverage rule must flag insufficient coverage when it is below the limit.
@@ -121,6 +190,8 @@ TEST(PathLearner, AspectRatioAndPartialCoverage) {
   EXPECT_FALSE(fit.accepted);
   EXPECT_EQ(fit.status, flytrap::Status::Rejected);
   EXPECT_NE(fit.message.view().find("coverage"), std::string_view::npos);
+  // the fit is otherwise good: coverage is the one test it fails
+  EXPECT_EQ(fit.failed, flytrap::est::kFitCoverage);
 }
 
 TEST(PathLearner, PredictionErrorAtHorizons) {
@@ -183,6 +254,9 @@ TEST(PathLearner, RejectsNonLemniscateTrack) {
   const auto& fit = learner->fit();
   EXPECT_FALSE(fit.accepted);
   EXPECT_GT(fit.max_distance, 2.5);
+  EXPECT_EQ(fit.status, flytrap::Status::Rejected);
+  EXPECT_TRUE(fit.failed & flytrap::est::kFitMaxDistance) << fit.failed;
+  EXPECT_FALSE(fit.failed & flytrap::est::kFitNonFinite);
 }
 
 TEST(PathLearner, BadInputAndNotReady) {

@@ -20,7 +20,9 @@
 //     projection: at the closest point the residual is orthogonal to the tangent, so the partial
 //     Jacobian is the reduced one to first order). t_i are tracked in time order with a window
 //     around the previous point's parameter, so points near the crossing at the centre stay on
-//     their own branch.
+//     their own branch; a point left far from the curve at its parameter but close to it
+//     elsewhere (on the wrong branch) takes the closest parameter, then gross outliers are
+//     excluded. A cold fit starts from the points' robust extents in the plane.
 //  3. Phase and speed: arc lengths s_i = S(t_i), unwrapped in time order, fitted by a line over
 //     the last `speed_window_s` seconds (the target changes speed during a trial).
 //  4. Quality: RMS and maximum orthogonal distance of the observations to the fitted curve (the
@@ -129,6 +131,16 @@ struct PathLearnerSettings {
   }
 };
 
+/// The acceptance tests of a fit (bit flags of PathFit::failed).
+enum FitTest : unsigned {
+  kFitRms = 1u << 0,          ///< rms > accept_rms
+  kFitMaxDistance = 1u << 1,  ///< max_distance > accept_max
+  kFitCoverage = 1u << 2,     ///< coverage < accept_coverage
+  kFitPhaseRms = 1u << 3,     ///< phase_rms > accept_phase_rms
+  kFitOutliers = 1u << 4,     ///< outlier_fraction > accept_outlier_fraction
+  kFitNonFinite = 1u << 5,    ///< the fit produced non-finite values
+};
+
 /// The fitted path and how much to trust it.
 struct PathFit {
   Status status = Status::NotReady;
@@ -146,6 +158,7 @@ struct PathFit {
   double outlier_fraction = 0.0;  ///< observations excluded as outliers (plane or shape)
   int points = 0;
   int iterations = 0;
+  unsigned failed = 0;  ///< FitTest flags of the acceptance tests this fit failed (0 before assess)
   bool accepted = false;
 };
 
@@ -232,6 +245,9 @@ class PathLearner {
     fit_plane(out);
     if (warm) warm_shape(out, fit_.curve); else init_shape(out);
     fit_shape(out, warm ? settings_.warm_iterations : settings_.gauss_newton_iterations);
+    // points moved off the wrong branch, and the shape refitted; a few rounds, as each refit
+    // brings more of a wrongly followed stretch under the test
+    for (int round = 0; round < 3 && repair_branches(); ++round) fit_shape(out, settings_.warm_iterations);
     if (reject_shape_outliers()) fit_shape(out, settings_.warm_iterations);  // without gross outliers
     build_table(out.curve);
     out.perimeter = arc_[kTable];
@@ -345,16 +361,28 @@ class PathLearner {
 
   // ---- 2. shape --------------------------------------------------------------------------------
   void init_shape(const PathFit&) {
-    // In-plane principal axis is e1 (largest variance) -> theta = 0; centre = in-plane centroid
-    // (already 0). Size from robust extents: |x| <= a, |y| <= b / (2 sqrt 2).
-    for (int k = 0; k < count_; ++k) dist_[k] = std::abs(local_[k].x());
-    const int q = std::min(count_ - 1, static_cast<int>(0.98 * count_));
-    std::nth_element(dist_.begin(), dist_.begin() + q, dist_.begin() + count_);
-    const double a0 = std::clamp(dist_[q], settings_.min_size, settings_.max_size);
-    for (int k = 0; k < count_; ++k) dist_[k] = std::abs(local_[k].y());
-    std::nth_element(dist_.begin(), dist_.begin() + q, dist_.begin() + count_);
-    const double b0 = std::clamp(2.0 * std::sqrt(2.0) * dist_[q], 0.2 * a0, 5.0 * a0);
-    shape_ << 0.0, 0.0, 0.0, a0, b0;  // cx, cy, theta, a, b (in the plane basis)
+    // In-plane principal axis is e1 (largest variance) -> theta = 0. Centre and size from the
+    // robust extents (2 % and 98 % quantiles per axis): the centre is their midpoint, a the half
+    // range of x and b / (2 sqrt 2) the half range of y. Not the centroid: a track that saw one
+    // lobe more often than the other moves the centroid towards it, and from a centre metres
+    // off the time-continuous parameters followed the wrong branches and the fit never
+    // recovered (8 m/s light seed 92: no fit accepted in 638 s, docs/results.md).
+    const int lo = std::max(0, static_cast<int>(0.02 * count_));
+    const int hi = std::min(count_ - 1, static_cast<int>(0.98 * count_));
+    auto extent = [&](int axis, double& mid, double& half) {
+      for (int k = 0; k < count_; ++k) dist_[k] = local_[k][axis];
+      std::nth_element(dist_.begin(), dist_.begin() + lo, dist_.begin() + count_);
+      const double low = dist_[lo];
+      std::nth_element(dist_.begin(), dist_.begin() + hi, dist_.begin() + count_);
+      mid = 0.5 * (low + dist_[hi]);
+      half = 0.5 * (dist_[hi] - low);
+    };
+    double cx = 0, hx = 0, cy = 0, hy = 0;
+    extent(0, cx, hx);
+    extent(1, cy, hy);
+    const double a0 = std::clamp(hx, settings_.min_size, settings_.max_size);
+    const double b0 = std::clamp(2.0 * std::sqrt(2.0) * hy, 0.2 * a0, 5.0 * a0);
+    shape_ << cx, cy, 0.0, a0, b0;  // cx, cy, theta, a, b (in the plane basis)
   }
 
   // point of the model for shape parameters z at curve parameter t, in plane coordinates
@@ -504,15 +532,46 @@ class PathLearner {
     out.curve.b = z(4);
   }
 
-  // Marks points whose in-plane residual exceeds max(3 * 1.4826 MAD, plane_floor) as outliers;
-  // true when any was newly excluded.
-  bool reject_shape_outliers() {
+  // Median in-plane residual of the inliers at their parameters; NaN under 10 inliers.
+  double median_inlier_residual() {
     int n = 0;
     for (int k = 0; k < count_; ++k)
       if (inlier_[index(k)]) dist_[n++] = (model(shape_, param_[k]) - local_[k]).norm();
-    if (n < 10) return false;
+    if (n < 10) return NAN;
     std::nth_element(dist_.begin(), dist_.begin() + n / 2, dist_.begin() + n);
-    const double thr = std::max(3.0 * 1.4826 * dist_[n / 2], settings_.plane_floor);
+    return dist_[n / 2];
+  }
+
+  // Points far from the curve at their parameter (beyond max(2 * 1.4826 MAD, plane_floor)) but
+  // close to it elsewhere are on the wrong branch: the time-continuous assignment follows a
+  // branch from the shape it started with, and Newton within its window cannot leave it (a
+  // point 3.9 m off at its parameter was 0.06 m from the curve elsewhere, and its max distance
+  // rejected fit after fit). Each takes the closest parameter when that halves its distance.
+  // True when any moved.
+  bool repair_branches() {
+    const double median = median_inlier_residual();
+    if (!(median >= 0)) return false;
+    const double thr = std::max(2.0 * 1.4826 * median, settings_.plane_floor);
+    bool moved = false;
+    for (int k = 0; k < count_; ++k) {
+      if (!inlier_[index(k)]) continue;
+      const double d = (model(shape_, param_[k]) - local_[k]).norm();
+      if (d <= thr) continue;
+      const double t = closest_global_z(shape_, local_[k]);
+      if ((model(shape_, t) - local_[k]).norm() < 0.5 * d) {
+        param_[k] = t;
+        moved = true;
+      }
+    }
+    return moved;
+  }
+
+  // Marks points whose in-plane residual exceeds max(3 * 1.4826 MAD, plane_floor) as outliers;
+  // true when any was newly excluded.
+  bool reject_shape_outliers() {
+    const double median = median_inlier_residual();
+    if (!(median >= 0)) return false;
+    const double thr = std::max(3.0 * 1.4826 * median, settings_.plane_floor);
     bool changed = false;
     for (int k = 0; k < count_; ++k)
       if (inlier_[index(k)] && (model(shape_, param_[k]) - local_[k]).norm() > thr) {
@@ -567,10 +626,13 @@ class PathLearner {
   }
 
   void fit_phase(PathFit& out) {
-    // unwrap arc lengths in time order, then a line over the recent window
+    // Unwrap arc lengths in time order, then a line over the recent window. A point whose arc
+    // length moved further from the last one kept than the target can fly in between (max_speed,
+    // + 1 m of noise) sits on the other branch at the crossing: it is left out (NaN), or its
+    // jump of about half the perimeter, rounded either way, would shift every later point.
     const double L = out.perimeter;
     const double t_new = stamps_[index(count_ - 1)];
-    double s_prev = arc_at_param(param_[0]), unwrapped = s_prev;
+    double s_prev = arc_at_param(param_[0]), unwrapped = s_prev, t_prev = stamps_[index(0)];
     int first = 0;
     while (first < count_ - 1 && stamps_[index(first)] < t_new - settings_.speed_window_s) ++first;
     double S = 0, St = 0, Ss = 0, Stt = 0, Sts = 0;
@@ -578,8 +640,13 @@ class PathLearner {
       const double s = arc_at_param(param_[k]);
       double d = s - s_prev;
       d -= L * std::round(d / L);
+      if (std::abs(d) > settings_.max_speed * (stamps_[index(k)] - t_prev) + 1.0) {
+        dist_[k] = NAN;
+        continue;
+      }
       unwrapped += d;
       s_prev = s;
+      t_prev = stamps_[index(k)];
       dist_[k] = unwrapped;  // keep for residuals
       if (k >= first && inlier_[index(k)]) {
         const double t = stamps_[index(k)] - t_new;
@@ -598,7 +665,7 @@ class PathLearner {
     const double s0 = (Ss - v * St) / S;
     double ss = 0;
     for (int k = first; k < count_; ++k)
-      if (inlier_[index(k)]) {
+      if (inlier_[index(k)] && std::isfinite(dist_[k])) {
         const double r = dist_[k] - (s0 + v * (stamps_[index(k)] - t_new));
         ss += r * r;
       }
@@ -628,9 +695,13 @@ class PathLearner {
     out.outlier_fraction = 1.0 - static_cast<double>(n) / std::max(count_, 1);
     out.coverage = static_cast<double>(std::count(hit.begin(), hit.end(), true)) / kCoverageBins;
     const bool finite = out.curve.center.allFinite() && std::isfinite(out.speed) && std::isfinite(out.rms);
-    out.accepted = finite && out.rms <= settings_.accept_rms && out.max_distance <= settings_.accept_max &&
-                   out.coverage >= settings_.accept_coverage && out.phase_rms <= settings_.accept_phase_rms &&
-                   out.outlier_fraction <= settings_.accept_outlier_fraction;
+    // written so that a NaN figure fails its test
+    out.failed = (finite ? 0u : kFitNonFinite) | (out.rms <= settings_.accept_rms ? 0u : kFitRms) |
+                 (out.max_distance <= settings_.accept_max ? 0u : kFitMaxDistance) |
+                 (out.coverage >= settings_.accept_coverage ? 0u : kFitCoverage) |
+                 (out.phase_rms <= settings_.accept_phase_rms ? 0u : kFitPhaseRms) |
+                 (out.outlier_fraction <= settings_.accept_outlier_fraction ? 0u : kFitOutliers);
+    out.accepted = out.failed == 0;
     if (!finite) {
       out.status = Status::NumericalIssue;
       out.message = "fit produced non-finite values";

@@ -44,6 +44,23 @@ struct LearnedPathSettings {
   }
 };
 
+/// Rejected refits counted by the acceptance test they failed (est::FitTest; a fit that fails
+/// several tests counts in each); `other`: rejected before the tests (too few points, bad settings).
+struct FitRejections {
+  int rms = 0, max_distance = 0, coverage = 0, phase_rms = 0, outliers = 0, non_finite = 0, other = 0;
+
+  void count(const est::PathFit& f) {
+    if (f.accepted) return;
+    rms += (f.failed & est::kFitRms) ? 1 : 0;
+    max_distance += (f.failed & est::kFitMaxDistance) ? 1 : 0;
+    coverage += (f.failed & est::kFitCoverage) ? 1 : 0;
+    phase_rms += (f.failed & est::kFitPhaseRms) ? 1 : 0;
+    outliers += (f.failed & est::kFitOutliers) ? 1 : 0;
+    non_finite += (f.failed & est::kFitNonFinite) ? 1 : 0;
+    other += f.failed == 0 ? 1 : 0;
+  }
+};
+
 class LearnedTargetPath {
  public:
   explicit LearnedTargetPath(const LearnedPathSettings& s = {}) : s_(s), learner_(s.learner) {}
@@ -52,6 +69,7 @@ class LearnedTargetPath {
     learner_.reset();
     next_sample_ = next_fit_ = -INFINITY;
     fits_ = accepted_fits_ = 0;
+    rejections_ = {};
   }
 
   /// One guidance tick at time t: sample the target estimate (valid, sigma under
@@ -62,7 +80,9 @@ class LearnedTargetPath {
       next_sample_ = t + s_.sample_period;
     }
     if (t >= next_fit_ && learner_.size() >= s_.learner.min_points) {
-      accepted_fits_ += learner_.fit().accepted ? 1 : 0;
+      const est::PathFit& f = learner_.fit();
+      accepted_fits_ += f.accepted ? 1 : 0;
+      rejections_.count(f);
       ++fits_;
       next_fit_ = t + s_.fit_period;
     }
@@ -72,6 +92,8 @@ class LearnedTargetPath {
   /// Refits since construction or reset(), and how many of them were accepted.
   [[nodiscard]] int fits() const { return fits_; }
   [[nodiscard]] int accepted_fits() const { return accepted_fits_; }
+  /// The rejected refits since construction or reset(), by the test they failed.
+  [[nodiscard]] const FitRejections& rejections() const { return rejections_; }
 
   /// The largest horizontal acceleration of the target on the fitted path over [t, t + horizon]
   /// (sampled every `step` seconds, both ends included); NaN without an accepted fit.
@@ -92,6 +114,7 @@ class LearnedTargetPath {
   est::PathLearner learner_;
   double next_sample_ = -INFINITY, next_fit_ = -INFINITY;
   int fits_ = 0, accepted_fits_ = 0;
+  FitRejections rejections_;
 };
 
 /// The target's coming turn from its recent track alone, for when no figure eight is fitted yet

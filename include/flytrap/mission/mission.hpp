@@ -198,6 +198,7 @@ struct LogSample {
   Eigen::Vector3d ball_estimate = Eigen::Vector3d::Zero();
   Eigen::Vector3d target_estimate = Eigen::Vector3d::Constant(NAN);  ///< NaN while the track is invalid
   double target_estimate_sigma = NAN;
+  double target_estimate_age = NAN;  ///< time since the target track's last update [s]; NaN while invalid
   double ceiling = NAN;  ///< the goal box's top (the target keep-out lowers it) [m]
   bool ball_estimate_valid = false;
   double ball_estimate_age = 0;  ///< time since the ball filter's last update [s]
@@ -290,6 +291,7 @@ struct TrialResult {
   /// track's trend, and each refit after a rejection is a cold one.
   int path_fits = 0;
   int path_fits_accepted = 0;
+  FitRejections path_fit_rejections;  ///< the rejected refits by the acceptance test they failed
   long frames = 0;
   long detections_used = 0;
   int transitions = 0;
@@ -724,7 +726,7 @@ class MissionRunner {
       a.start_rel_speed = (in.velocity - in.target.velocity).norm();
       a.start_target_accel = in.target.acceleration.head<2>().norm();
       a.start_peak_accel_ahead = turn_ahead(world_.time(), st_.plan.duration + guidance_->settings().catch_pass_time);
-      a.start_turn_forecast = turn_ahead(world_.time(), guidance_->settings().catch_turn_horizon);
+      a.start_turn_forecast = turn_forecast(world_.time());
       const Eigen::Vector3d ve = ball_velocity_error(world_.time());
       a.vel_start_along = ve.x();
       a.vel_start_cross = ve.y();
@@ -787,8 +789,7 @@ class MissionRunner {
     if (s == State::FOLLOW_SHORT_RANGE) {
       // level-triggered: BALL_DETECTED while the ball lock holds and the guard allows a catch
       GuidanceInput in = guidance_input(t);
-      const double horizon = guidance_->settings().catch_turn_horizon;
-      if (horizon > 0) in.target_peak_accel_ahead = turn_ahead(t, horizon);
+      in.target_peak_accel_ahead = turn_forecast(t);
       ctx_.catch_feasible = in_state > 1.0 && guidance_->strategy().feasible(in, guidance_->settings());
       if (events_.ball_locked() && ctx_.catch_feasible) dispatch(Event::BALL_DETECTED);
     }
@@ -881,6 +882,17 @@ class MissionRunner {
     if (!chase_path_) return NAN;
     return chase_path_->accepted() ? chase_path_->peak_accel_ahead(t, horizon)
                                    : turn_trend_.peak_accel_ahead(t, horizon);
+  }
+
+  /// The turn guard's forecast at t (turn_ahead over catch_turn_horizon; NaN when the horizon is
+  /// 0), computed once per time: the guard and the attempt it starts read the same value.
+  double turn_forecast(double t) {
+    if (t != st_.turn_forecast_s) {
+      const double horizon = guidance_->settings().catch_turn_horizon;
+      st_.turn_forecast = horizon > 0 ? turn_ahead(t, horizon) : NAN;
+      st_.turn_forecast_s = t;
+    }
+    return st_.turn_forecast;
   }
 
   void replan(double t) {
@@ -1036,6 +1048,7 @@ class MissionRunner {
       if (const TrackEstimate te = target_.estimate(t); te.valid) {
         s.target_estimate = te.position;
         s.target_estimate_sigma = te.position_sigma;
+        s.target_estimate_age = te.age_s;
       }
       s.target = world_.target().position;
       s.ball = world_.ball().position;
@@ -1064,6 +1077,7 @@ class MissionRunner {
     if (const LearnedTargetPath* path = intercept_ ? &intercept_->path() : chase_path_.get()) {
       result_.path_fits = path->fits();
       result_.path_fits_accepted = path->accepted_fits();
+      result_.path_fit_rejections = path->rejections();
     }
     result_.wall_time_s = wall_.elapsed_s();
     result_.realtime_factor = result_.wall_time_s > 0 ? result_.sim_time_s / result_.wall_time_s : 0.0;
@@ -1143,6 +1157,7 @@ class MissionRunner {
     double last_solve_us = 0;
     long tick = 0;
     double state_entry_s = 0, search_clock = 0, search_origin = 0;
+    double turn_forecast = NAN, turn_forecast_s = NAN;  ///< turn_forecast()'s value and its time
     long rtk_accepted = 0, rtk_gated_mark = 0;
     bool finished = false;
   } st_;
