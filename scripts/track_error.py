@@ -8,9 +8,10 @@ keep-out and the box association trust, so its p99 should be a few metres at mos
 twenty-first session found p90 15 m, p99 41 m there before only box-ranged detections fed the
 track (docs/results.md).
 
-The last columns normalise each error by its own sigma. `tsig` is the largest axis's sigma, so
-for an honest Gaussian track error / sigma is at most chi with 3 degrees of freedom: p50 1.54,
-p90 2.50, p99 3.37 when all three axes are that uncertain, less when the others are smaller.
+The last columns normalise each error by its own sigma. `tsig` is the largest axis's sigma: for
+an honest Gaussian track, error / sigma is distributed as chi with 3 degrees of freedom when all
+three axes are that uncertain (p50 1.54, p90 2.50, p99 3.37), and is smaller when the others
+are less uncertain.
 
 usage: scripts/track_error.py DIR/trajectory.csv [...]
 """

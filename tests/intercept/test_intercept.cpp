@@ -376,7 +376,7 @@ TEST(LearnedTargetPath, CountsTheRejectedRefitsByTheTestTheyFailed) {
   // A target circling (radius 20 m, 8 m/s, 0.1 m noise): no figure eight fits a circle, every
   // refit is rejected, and each is counted under the tests it failed (the per-trial JSON's
   // path_fit_rejections). The circle's best lemniscate leaves points metres off: every refit
-  // fails the max-distance test.
+  // fails the rms and max-distance tests (60 of 60 here; 52 also fail coverage, none outliers).
   flytrap::mission::LearnedTargetPath path;
   flytrap::mission::TrackEstimate target = tracked_target();
   std::mt19937 rng(9);
@@ -390,8 +390,9 @@ TEST(LearnedTargetPath, CountsTheRejectedRefitsByTheTestTheyFailed) {
   ASSERT_GT(path.fits(), 40);
   EXPECT_EQ(path.accepted_fits(), 0);
   EXPECT_EQ(rj.max_distance, path.fits());
-  EXPECT_LE(rj.rms, path.fits());
-  EXPECT_EQ(rj.non_finite + rj.other, 0);
+  EXPECT_EQ(rj.rms, path.fits());
+  EXPECT_LE(rj.coverage, path.fits());
+  EXPECT_EQ(rj.outliers + rj.non_finite + rj.other, 0);
   std::printf("%d refits rejected: rms %d, max distance %d, coverage %d, phase rms %d, outliers %d\n", path.fits(),
               rj.rms, rj.max_distance, rj.coverage, rj.phase_rms, rj.outliers);
   path.reset();
