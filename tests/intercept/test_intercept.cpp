@@ -354,11 +354,12 @@ TEST(LearnedTargetPath, PeakAccelAheadIsTheTurnComingOnTheFittedFigureEight) {
   EXPECT_LT(lo, 2.5);  // the windows span straight and turning stretches
   EXPECT_GT(hi, 5.0);
   EXPECT_LT(worst, 0.15);  // measured 0.02
-  // the refit count: every fit_period (0.5 s, or the next 20 Hz sample after it) once
-  // min_points (150) samples are in, sampled every 0.1 s or the next sample after it (15-23 s
-  // in), until 85 s: 124-141 refits (129 here); every one from 40 s on was accepted (above)
-  EXPECT_GE(path.fits(), 120);
-  EXPECT_LE(path.fits(), 141);
+  // a sample every sample_period (0.1 s: every other 20 Hz tick, whatever the ticks' rounding;
+  // `t >= last + period` alone took about 8 a second) and a refit every fit_period (0.5 s) once
+  // min_points (150) samples are in, at 14.9 s: 850 samples and 141 refits by 84.95 s; every
+  // one from 40 s on was accepted (above)
+  EXPECT_EQ(path.learner().size(), 850);
+  EXPECT_EQ(path.fits(), 141);
   EXPECT_GE(path.accepted_fits(), 90);
   EXPECT_LE(path.accepted_fits(), path.fits());
   // a target estimate too uncertain is not learned from; a zero horizon is the current point
@@ -399,15 +400,55 @@ TEST(LearnedTargetPath, CountsTheRejectedRefitsByTheTestTheyFailed) {
   EXPECT_EQ(path.rejections().max_distance + path.rejections().rms + path.rejections().coverage, 0);
 }
 
+namespace {
+// Feeds the track's measured positions from sample k until tau reaches `until`; the next k.
+size_t observe_until(flytrap::mission::LearnedTargetPath& path, const flytrap::test::Track& track,
+                     flytrap::mission::TrackEstimate& target, size_t k, double until) {
+  for (; k < track.tau.size() && track.tau[k] < until; ++k) {
+    target.position = track.measured[k];
+    path.observe(track.tau[k], target);
+  }
+  return k;
+}
+}  // namespace
+
+TEST(LearnedTargetPath, RefitsOnlyWhenASampleHasArrivedSinceTheLastFit) {
+  // While the track is lost (or too uncertain to learn from) no sample arrives, and a refit
+  // would fit the same samples to the same result: none is made, the last fit stands, and the
+  // refits resume with the samples.
+  const flytrap::test::Track track = flytrap::test::simulate_track(scene_curve(), 8.0, 60.0, 20.0, 0.15, 0.0, 8);
+  flytrap::mission::LearnedTargetPath path;
+  flytrap::mission::TrackEstimate target = tracked_target();
+  size_t k = observe_until(path, track, target, 0, 30.0);
+  ASSERT_TRUE(path.accepted());
+  int fits = -1, samples = -1;
+  double tau_ref = NAN;
+  for (; track.tau[k] < 40.0; ++k) {  // 5 s lost, then 5 s too uncertain to learn from
+    if (fits < 0 && track.tau[k] >= 30.6) {  // the last sample's refit (due by 30.5 s) is made
+      fits = path.fits(), samples = path.learner().size();
+      tau_ref = path.learner().last_fit().tau_ref;
+    }
+    target.position = track.measured[k];
+    target.valid = track.tau[k] >= 35.0;
+    target.position_sigma = target.valid ? 2.0 : 0.15;
+    path.observe(track.tau[k], target);
+  }
+  ASSERT_GT(fits, 20);
+  EXPECT_EQ(path.fits(), fits);
+  EXPECT_EQ(path.learner().size(), samples);
+  EXPECT_TRUE(path.accepted());
+  EXPECT_EQ(path.learner().last_fit().tau_ref, tau_ref);
+  target = tracked_target();
+  observe_until(path, track, target, k, 45.0);
+  EXPECT_EQ(path.fits(), fits + 10);  // 40.0, 40.5, ..., 44.5 s
+  EXPECT_TRUE(path.accepted());
+}
+
 TEST(LearnedTargetPath, ObserveAndPeakAccelAheadAllocateNothingNorDoesTheTurnTrend) {
   const flytrap::test::Track track = flytrap::test::simulate_track(scene_curve(), 8.0, 60.0, 20.0, 0.15, 0.0, 6);
   flytrap::mission::LearnedTargetPath path;
   flytrap::mission::TrackEstimate target = tracked_target();
-  size_t k = 0;
-  for (; track.tau[k] < 30.0; ++k) {
-    target.position = track.measured[k];
-    path.observe(track.tau[k], target);
-  }
+  size_t k = observe_until(path, track, target, 0, 30.0);
   ASSERT_TRUE(path.accepted());
   flytrap::mission::TargetTurnTrend trend;
   flytrap::test::AllocationGuard guard;

@@ -166,7 +166,9 @@ TEST(PathLearner, ColdFitRecoversTheBranchesWhenTheTrackResumesAtTheCrossing) {
     for (size_t i = 0; i < tr.tau.size(); ++i) {
       const bool lost = std::any_of(passes.begin(), passes.end(),
                                     [&](double p) { return tr.tau[i] > p - 1.5 && tr.tau[i] < p - 0.01; });
-      if (!lost) ASSERT_TRUE(learner->add(Stamp(tr.tau[i]), tr.measured[i]));
+      if (!lost) {
+        ASSERT_TRUE(learner->add(Stamp(tr.tau[i]), tr.measured[i]));
+      }
     }
     const auto& fit = learner->fit();
     ASSERT_TRUE(fit.accepted) << "seed " << seed << ": " << fit.message.c_str();

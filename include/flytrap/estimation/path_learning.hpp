@@ -181,6 +181,7 @@ class PathLearner {
     local_.resize(n);
     param_.resize(n);
     dist_.resize(n);
+    residual_.resize(n);
     inlier_.resize(n);
   }
 
@@ -532,11 +533,12 @@ class PathLearner {
     out.curve.b = z(4);
   }
 
-  // Median in-plane residual of the inliers at their parameters; NaN under 10 inliers.
-  double median_inlier_residual() {
+  // Every inlier's in-plane residual at its parameter into residual_[k] (in time order), and
+  // their median (from a copy in dist_); NaN under 10 inliers.
+  double inlier_residuals() {
     int n = 0;
     for (int k = 0; k < count_; ++k)
-      if (inlier_[index(k)]) dist_[n++] = (model(shape_, param_[k]) - local_[k]).norm();
+      if (inlier_[index(k)]) dist_[n++] = residual_[k] = (model(shape_, param_[k]) - local_[k]).norm();
     if (n < 10) return NAN;
     std::nth_element(dist_.begin(), dist_.begin() + n / 2, dist_.begin() + n);
     return dist_[n / 2];
@@ -549,13 +551,13 @@ class PathLearner {
   // rejected fit after fit). Each takes the closest parameter when that halves its distance.
   // True when any moved.
   bool repair_branches() {
-    const double median = median_inlier_residual();
+    const double median = inlier_residuals();
     if (!(median >= 0)) return false;
     const double thr = std::max(2.0 * 1.4826 * median, settings_.plane_floor);
     bool moved = false;
     for (int k = 0; k < count_; ++k) {
       if (!inlier_[index(k)]) continue;
-      const double d = (model(shape_, param_[k]) - local_[k]).norm();
+      const double d = residual_[k];
       if (d <= thr) continue;
       const double t = closest_global_z(shape_, local_[k]);
       if ((model(shape_, t) - local_[k]).norm() < 0.5 * d) {
@@ -569,12 +571,12 @@ class PathLearner {
   // Marks points whose in-plane residual exceeds max(3 * 1.4826 MAD, plane_floor) as outliers;
   // true when any was newly excluded.
   bool reject_shape_outliers() {
-    const double median = median_inlier_residual();
+    const double median = inlier_residuals();
     if (!(median >= 0)) return false;
     const double thr = std::max(3.0 * 1.4826 * median, settings_.plane_floor);
     bool changed = false;
     for (int k = 0; k < count_; ++k)
-      if (inlier_[index(k)] && (model(shape_, param_[k]) - local_[k]).norm() > thr) {
+      if (inlier_[index(k)] && residual_[k] > thr) {
         inlier_[index(k)] = 0;
         changed = true;
       }
@@ -720,6 +722,7 @@ class PathLearner {
   std::vector<Eigen::Vector2d> local_;  // chronological, in the plane basis
   std::vector<double> param_;           // chronological curve parameters
   std::vector<double> dist_;            // scratch
+  std::vector<double> residual_;        // scratch: the inliers' residuals (inlier_residuals())
   std::vector<char> inlier_;            // ring-indexed
   std::array<double, kTable + 1> arc_{};
   Eigen::Matrix<double, 5, 1> shape_ = Eigen::Matrix<double, 5, 1>::Zero();

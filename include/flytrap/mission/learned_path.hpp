@@ -68,22 +68,29 @@ class LearnedTargetPath {
   void reset() {
     learner_.reset();
     next_sample_ = next_fit_ = -INFINITY;
+    unfitted_ = false;
     fits_ = accepted_fits_ = 0;
     rejections_ = {};
   }
 
   /// One guidance tick at time t: sample the target estimate (valid, sigma under
-  /// max_track_sigma, under 0.5 s old) and refit when due.
+  /// max_track_sigma, under 0.5 s old) and refit when due and a sample has been added since the
+  /// last fit (while the track is lost a refit would fit the same samples to the same result).
+  /// A period is due kSlack early: the ticks' times carry rounding (t = tick * h), and
+  /// `t >= last + period` alone missed half the 0.1 s samples at a 0.05 s tick, learning at
+  /// about 8 Hz instead of 10 (fit schedules alike).
   void observe(double t, const TrackEstimate& target) {
-    if (target.valid && target.position_sigma < s_.max_track_sigma && target.age_s < 0.5 && t >= next_sample_) {
-      (void)learner_.add(Stamp(t), target.position);
+    if (target.valid && target.position_sigma < s_.max_track_sigma && target.age_s < 0.5 &&
+        t >= next_sample_ - kSlack) {
+      if (learner_.add(Stamp(t), target.position)) unfitted_ = true;
       next_sample_ = t + s_.sample_period;
     }
-    if (t >= next_fit_ && learner_.size() >= s_.learner.min_points) {
+    if (unfitted_ && t >= next_fit_ - kSlack && learner_.size() >= s_.learner.min_points) {
       const est::PathFit& f = learner_.fit();
       accepted_fits_ += f.accepted ? 1 : 0;
       rejections_.count(f);
       ++fits_;
+      unfitted_ = false;
       next_fit_ = t + s_.fit_period;
     }
   }
@@ -112,7 +119,9 @@ class LearnedTargetPath {
  private:
   LearnedPathSettings s_;
   est::PathLearner learner_;
+  static constexpr double kSlack = 1e-6;  ///< [s], far above the ticks' rounding, far below a tick
   double next_sample_ = -INFINITY, next_fit_ = -INFINITY;
+  bool unfitted_ = false;  ///< a sample was added since the last fit
   int fits_ = 0, accepted_fits_ = 0;
   FitRejections rejections_;
 };
