@@ -9,8 +9,9 @@
 // The settings are mission::LearnedPathSettings' defaults, which are the intercept's and the
 // chase path's (mission.intercept.* and mission.chase_path.* in flytrap-mission's --set).
 // --set changes one of them with the same key names below those prefixes (learner.capacity,
-// learner.speed_window_s, ..., sample_period, fit_period, max_track_sigma), so a change to the
-// learner can be tried on a logged track without flying the mission again.
+// learner.speed_window_s, ..., sample_period, fit_period, max_track_sigma; the one key list is
+// mission/learned_path_json.hpp), so a change to the learner can be tried on a logged track
+// without flying the mission again. A value is checked as the mission checks it.
 // The log is written at the guidance rate (20 Hz), so the replay sees the samples the mission's
 // learner saw (rounded to the log's 1 mm); its fit counts match the trial's path_fits /
 // path_fits_accepted (test example_fit_replay_matches_the_mission).
@@ -32,7 +33,8 @@
 #include <string>
 #include <vector>
 
-#include "flytrap/mission/learned_path.hpp"
+#include "flytrap/core/stats.hpp"
+#include "flytrap/mission/learned_path_json.hpp"
 
 using namespace flytrap;
 
@@ -49,36 +51,6 @@ double to_double(const std::string& s, bool& ok) {
   const double v = std::strtod(s.c_str(), &end);
   ok = end != s.c_str() && *end == '\0';
   return v;
-}
-
-/// KEY=VALUE for one field of the learner's settings; false (and `err`) for an unknown key or a
-/// value that is not a number.
-bool set_field(mission::LearnedPathSettings& s, const std::string& kv, std::string& err) {
-  const auto eq = kv.find('=');
-  if (eq == std::string::npos) return err = "--set needs KEY=VALUE, got '" + kv + "'", false;
-  const std::string key = kv.substr(0, eq);
-  bool ok = true;
-  const double v = to_double(kv.substr(eq + 1), ok);
-  if (!ok) return err = "--set " + key + ": '" + kv.substr(eq + 1) + "' is not a number", false;
-  est::PathLearnerSettings& l = s.learner;
-  const std::map<std::string, double*> reals = {
-      {"sample_period", &s.sample_period}, {"fit_period", &s.fit_period}, {"max_track_sigma", &s.max_track_sigma},
-      {"learner.speed_window_s", &l.speed_window_s}, {"learner.shape_tolerance", &l.shape_tolerance},
-      {"learner.max_speed", &l.max_speed}, {"learner.plane_floor", &l.plane_floor},
-      {"learner.accept_rms", &l.accept_rms}, {"learner.accept_max", &l.accept_max},
-      {"learner.accept_coverage", &l.accept_coverage}, {"learner.accept_phase_rms", &l.accept_phase_rms},
-      {"learner.accept_outlier_fraction", &l.accept_outlier_fraction}, {"learner.min_size", &l.min_size},
-      {"learner.max_size", &l.max_size}};
-  const std::map<std::string, int*> ints = {{"learner.capacity", &l.capacity},
-                                            {"learner.min_points", &l.min_points},
-                                            {"learner.gauss_newton_iterations", &l.gauss_newton_iterations},
-                                            {"learner.warm_iterations", &l.warm_iterations}};
-  if (const auto it = reals.find(key); it != reals.end()) return *it->second = v, true;
-  if (const auto it = ints.find(key); it != ints.end()) {
-    if (v != std::floor(v) || std::abs(v) > 1e9) return err = "--set " + key + ": not an integer", false;
-    return *it->second = static_cast<int>(v), true;
-  }
-  return err = "--set: unknown key '" + key + "'", false;
 }
 
 constexpr std::array<double, 4> kHorizons = {0.0, 1.0, 2.0, 4.0};
@@ -102,19 +74,13 @@ struct Quantiles {
   double median = NAN, p90 = NAN, max = NAN;
   int n = 0;
 };
-Quantiles quantiles(std::vector<double> v) {
-  Quantiles q;
-  q.n = static_cast<int>(v.size());
-  if (v.empty()) return q;
-  std::sort(v.begin(), v.end());
-  auto at = [&](double f) { return v[static_cast<std::size_t>(std::lround(f * (v.size() - 1)))]; };
-  q.median = at(0.5), q.p90 = at(0.9), q.max = v.back();
-  return q;
+Quantiles quantiles(const std::vector<double>& v) {
+  return {flytrap::quantile(v, 0.5), flytrap::quantile(v, 0.9), flytrap::quantile(v, 1.0), static_cast<int>(v.size())};
 }
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string csv, fits_path, json_path, why;
+  std::string csv, fits_path, json_path;
   double from = -INFINITY, to = INFINITY;
   bool quiet = false;
   mission::LearnedPathSettings ls;
@@ -132,7 +98,11 @@ int main(int argc, char** argv) {
     else if (a == "--json") json_path = next();
     else if (a == "--quiet") quiet = true;
     else if (a == "--set") {
-      if (!set_field(ls, next(), why)) usage(why);
+      const std::string kv = next();
+      const auto eq = kv.find('=');
+      if (eq == std::string::npos) usage("--set needs KEY=VALUE, got '" + kv + "'");
+      if (Result r = mission::set_learned_path_setting(kv.substr(0, eq), kv.substr(eq + 1), ls); !r)
+        usage(std::string("--set: ") + r.message.c_str());
     } else usage("unknown option " + a);
     if (!ok) usage("bad number for " + a);
   }
@@ -221,7 +191,7 @@ int main(int argc, char** argv) {
     std::vector<double> e;
     for (const Forecast& fc : forecasts)
       if (Eigen::Vector3d p; truth.at(fc.t[h], p)) e.push_back((fc.p[h] - p).norm());
-    err[h] = quantiles(std::move(e));
+    err[h] = quantiles(e);
   }
 
   const mission::FitRejections& rj = path.rejections();

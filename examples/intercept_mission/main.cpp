@@ -22,6 +22,7 @@
 #include <thread>
 #include <vector>
 
+#include "flytrap/core/stats.hpp"
 #include "flytrap/mission/mission.hpp"
 #include "flytrap/mission/settings_json.hpp"
 #include "flytrap/sim/scenario_json.hpp"
@@ -208,30 +209,6 @@ bool parse(int argc, char** argv, Options& o, std::string& err) {
     }
   }
   return true;
-}
-
-/// Wilson score interval for k successes in n trials (95 %).
-void wilson(int k, int n, double& lo, double& hi) {
-  if (n <= 0) {
-    lo = 0;
-    hi = 1;
-    return;
-  }
-  const double z = 1.959963984540054, p = static_cast<double>(k) / n;
-  const double d = 1 + z * z / n;
-  const double c = (p + z * z / (2.0 * n)) / d;
-  const double h = z * std::sqrt(p * (1 - p) / n + z * z / (4.0 * n * n)) / d;
-  lo = std::max(0.0, c - h);
-  hi = std::min(1.0, c + h);
-}
-
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  const double pos = q * (v.size() - 1);
-  const std::size_t i = static_cast<std::size_t>(pos);
-  const double f = pos - i;
-  return i + 1 < v.size() ? v[i] * (1 - f) + v[i + 1] * f : v[i];
 }
 
 /// Why a missed attempt ended, for logs: the plan ran its course ("completed"), the ball estimate
@@ -680,9 +657,8 @@ int main(int argc, char** argv) {
     if (r.caught && r.time_to_catch_s >= 0) ttc.push_back(r.time_to_catch_s);
   }
   const int n = o.trials;
-  double tlo, thi, alo, ahi;
-  wilson(caught, n, tlo, thi);
-  wilson(caught, attempts, alo, ahi);
+  const auto [tlo, thi] = wilson_interval(caught, n);
+  const auto [alo, ahi] = wilson_interval(caught, attempts);
   const double med = quantile(ttc, 0.5), p90 = quantile(ttc, 0.9);
   const double rtf = wall_s > 0 ? sim_total / wall_s : 0;
   if (o.json) {

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "flytrap/control/rti_solver.hpp"
+#include "flytrap/core/stats.hpp"
 #include "flytrap/core/time.hpp"
 // ---- issue 6: disturbances and observer (begin) ----------------------------------------------
 #include "flytrap/control/disturbance_ekf.hpp"
@@ -293,13 +294,6 @@ bool parse_double(const char* s, double* out) {
   return true;
 }
 
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const std::size_t i = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size()))) ;
-  return v[std::min(v.size() - 1, i == 0 ? 0 : i - 1)];
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -435,8 +429,8 @@ int main(int argc, char** argv) {
   out["max_tilt_deg"] = max_tilt * 180.0 / M_PI;
   out["max_input_violation"] = max_viol;
   out["solver_failures"] = failures;
-  out["solve_time_us"] = {{"median", percentile(times_us, 0.5)},
-                          {"p99", percentile(times_us, 0.99)},
+  out["solve_time_us"] = {{"median", times_us.empty() ? 0.0 : flytrap::quantile(times_us, 0.5)},
+                          {"p99", times_us.empty() ? 0.0 : flytrap::quantile(times_us, 0.99)},
                           {"max", times_us.empty() ? 0.0 : *std::max_element(times_us.begin(), times_us.end())}};
   // ---- issue 6 keys (begin) ----
   {

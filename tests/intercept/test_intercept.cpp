@@ -438,10 +438,15 @@ TEST(LearnedTargetPath, RefitsOnlyWhenASampleHasArrivedSinceTheLastFit) {
   EXPECT_EQ(path.learner().size(), samples);
   EXPECT_TRUE(path.accepted());
   EXPECT_EQ(path.learner().last_fit().tau_ref, tau_ref);
+  EXPECT_LT(path.last_sample_s(), 30.0 + 1e-9);  // what SEARCH's trust in the path ages from
+  EXPECT_GT(path.last_sample_s(), 29.9 - 1e-9);
   target = tracked_target();
   observe_until(path, track, target, k, 45.0);
+  EXPECT_GT(path.last_sample_s(), 44.8);
   EXPECT_EQ(path.fits(), fits + 10);  // 40.0, 40.5, ..., 44.5 s
   EXPECT_TRUE(path.accepted());
+  path.reset();
+  EXPECT_EQ(path.last_sample_s(), -INFINITY);
 }
 
 TEST(LearnedTargetPath, ObserveAndPeakAccelAheadAllocateNothingNorDoesTheTurnTrend) {

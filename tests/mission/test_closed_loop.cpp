@@ -364,6 +364,40 @@ TEST(MissionClosedLoop, InterceptCatchesAt8mpsLightWind) {
   EXPECT_LT(ps.first_plan_s, 0.1);
 }
 
+// After a missed pass the track is lost (the target flies on overhead, out of view) and the FSM
+// goes to SEARCH. With the figure eight learned, SEARCH flies towards the target's predicted
+// position and the camera looks at it (guidance.reacquire_max_age): on this seed the target is
+// seen again 0.65 s later and the next attempt starts 7 s after the miss. The paper's search
+// pattern (reacquire_max_age 0) flies the semi-ellipse by the border: 12 s of SEARCH, FOLLOW and
+// SEARCH again before the track is back, and the next attempt 21.6 s after the miss.
+TEST(MissionClosedLoop, AfterAMissedPassSearchFindsTheTargetOnItsLearnedPath) {
+  constexpr std::uint64_t kSeed = 5;  // the seed whose log docs/results.md reads (twenty-fifth session)
+  // seconds in SEARCH from the first missed attempt's end to the next attempt's start, and that gap
+  auto after_miss = [](const MissionRunner& runner, double& search_s, double& gap_s) {
+    const auto& att = runner.result().attempt_log;
+    ASSERT_GE(att.size(), 2u);
+    ASSERT_FALSE(att[0].caught);
+    gap_s = att[1].start_s - att[0].end_s;
+    search_s = 0.0;
+    for (const auto& x : runner.log())
+      if (x.t > att[0].end_s && x.t < att[1].start_s && x.state == State::SEARCH) search_s += 0.05;  // 20 Hz log
+  };
+  MissionSettings ms = intercept_settings();
+  ms.end_at_catch = true;
+  const auto found = run_runner(scenario(kSeed, 8.0, 150.0, sim::WindPreset::Light), ms);
+  double search_s = NAN, gap_s = NAN;
+  after_miss(*found, search_s, gap_s);
+  EXPECT_LT(search_s, 2.0);
+  EXPECT_LT(gap_s, 10.0);
+  expect_clean_catch(found->result());
+  ms.guidance.reacquire_max_age = 0.0;  // the paper's search pattern after the miss
+  const auto pattern = run_runner(scenario(kSeed, 8.0, 150.0, sim::WindPreset::Light), ms);
+  double pattern_search_s = NAN, pattern_gap_s = NAN;
+  after_miss(*pattern, pattern_search_s, pattern_gap_s);
+  EXPECT_GT(pattern_search_s, 5.0);
+  EXPECT_GT(pattern_gap_s, 15.0);
+}
+
 TEST(MissionClosedLoop, InterceptSameSeedSameResult) {
   const sim::Scenario sc = scenario(kSeedIntercept8, 8.0, 150.0, sim::WindPreset::Light);
   auto a = std::make_unique<MissionRunner>();

@@ -269,6 +269,30 @@ TEST(GuidanceTest, FollowLongRangeStepsFiveMetresInXY) {
   EXPECT_NEAR(goal.max_speed, 4.0 / 6.5 * 15.0, 1e-9);  // the paper's f_v = 4 of f_maxv = 6.5
 }
 
+TEST(GuidanceTest, SearchFliesTowardsATrustedPredictionOfTheLostTarget) {
+  GuidanceRig rig;
+  GuidanceInput in;
+  in.position = {20, 10, 3};
+  // no prediction: the search pattern, whatever the vehicle's position
+  const Goal pattern = rig.g.search(in, 12.0);
+  Eigen::Vector3d p, v;
+  rig.sp.sample(12.0, p, v);
+  EXPECT_LT((pattern.position - p).norm(), 1e-12);
+  // a prediction: 5 m towards it in x-y at the follow altitude, the nose towards it
+  in.target_prediction = {50, 50, 12};
+  const Goal g = rig.g.search(in, 12.0);
+  EXPECT_NEAR(g.position.x(), 23.0, 1e-9);
+  EXPECT_NEAR(g.position.y(), 14.0, 1e-9);
+  EXPECT_NEAR(g.position.z(), rig.gs.follow_altitude, 1e-12);
+  EXPECT_NEAR(g.yaw, std::atan2(40.0, 30.0), 1e-12);
+  // a non-finite prediction is none
+  in.target_prediction.z() = NAN;
+  EXPECT_LT((rig.g.search(in, 12.0).position - p).norm(), 1e-12);
+  GuidanceSettings bad;
+  bad.reacquire_max_age = -1;
+  EXPECT_FALSE(bad.validate().ok());
+}
+
 TEST(GuidanceTest, FollowShortRangeKeepsStandoffBehindAndBelow) {
   GuidanceRig rig;
   const GuidanceSettings& gs = rig.gs;

@@ -129,6 +129,48 @@ TEST(MissionSettingsJson, OneKeyFormParsesValuesAndCollectsWhatWasSet) {
   EXPECT_EQ(m.intercept.lead_time, 0.09);
 }
 
+// The path learner's keys are one list (mission/learned_path_json.hpp): the mission's chase_path
+// and intercept objects carry it, and flytrap-fit-replay's --set reads it on its own.
+TEST(MissionSettingsJson, PathLearningKeysAreOneListForTheMissionAndTheReplay) {
+  const nlohmann::json mission = mission_settings_to_json(MissionSettings{});
+  flytrap::detail::JsonWriter w;
+  LearnedPathSettings alone;
+  detail::visit_learned_path(w, alone);
+  const nlohmann::json& chase = mission.at("chase_path");
+  ASSERT_EQ(chase.size(), w.root.size());
+  for (auto it = w.root.begin(); it != w.root.end(); ++it) {
+    ASSERT_TRUE(chase.contains(it.key())) << it.key();
+    if (it->is_object()) {
+      for (auto jt = it->begin(); jt != it->end(); ++jt)
+        EXPECT_TRUE(chase.at(it.key()).contains(jt.key())) << it.key() << "." << jt.key();
+    }
+    EXPECT_TRUE(mission.at("intercept").contains(it.key())) << it.key();
+  }
+  EXPECT_EQ(chase.at("learner").size(), w.root.at("learner").size());
+  // the mission's chase_path object loads as standalone settings
+  LearnedPathSettings from_mission;
+  ASSERT_TRUE(load_learned_path_settings(chase, from_mission).ok());
+  EXPECT_EQ(from_mission.learner.capacity, MissionSettings{}.chase_path.learner.capacity);
+}
+
+TEST(MissionSettingsJson, PathLearningOneKeyFormChecksKeysAndValues) {
+  LearnedPathSettings s;
+  ASSERT_TRUE(set_learned_path_setting("learner.accept_rms", "0.4", s).ok());
+  ASSERT_TRUE(set_learned_path_setting("fit_period", "0.25", s).ok());
+  EXPECT_EQ(s.learner.accept_rms, 0.4);
+  EXPECT_EQ(s.fit_period, 0.25);
+  Result r = set_learned_path_setting("learner.nope", "1", s);
+  EXPECT_TRUE(has(r, "learner.nope: unknown key")) << r.message.c_str();
+  r = set_learned_path_setting("learner.capacity", "abc", s);
+  EXPECT_TRUE(has(r, "learner.capacity")) << r.message.c_str();
+  r = set_learned_path_setting("sample_period", "-1", s);  // read, then rejected by validate()
+  EXPECT_TRUE(has(r, "sample_period")) << r.message.c_str();
+  r = set_learned_path_setting("learner..capacity", "1", s);
+  EXPECT_TRUE(has(r, "not a dotted key")) << r.message.c_str();
+  EXPECT_EQ(s.sample_period, LearnedPathSettings{}.sample_period);  // failures change nothing
+  EXPECT_EQ(s.learner.accept_rms, 0.4);
+}
+
 // What --set changes is what the runner flies: the keep-out's settings come out of setup.
 TEST(MissionSettingsJson, ASettingReachesTheRunner) {
   MissionSettings m;

@@ -176,4 +176,25 @@ inline Result read_json_file(const std::string& path, const char* what, nlohmann
   return Result::success();
 }
 
+/// The one-key form behind the apps' --set KEY=VALUE: `key` is a dotted path ("intercept.lead_time")
+/// and `value` JSON text ("0.09", "true", "inf"; a bare word that is not JSON is taken as a
+/// string). `out` becomes the nested object {"intercept": {"lead_time": 0.09}}, for a JsonReader.
+inline Result dotted_key_object(const std::string& key, const std::string& value, const char* what,
+                                nlohmann::json& out) {
+  if (key.empty() || key.front() == '.' || key.back() == '.' || key.find("..") != std::string::npos)
+    return Result::error(Status::InvalidInput, "%s '%s': not a dotted key", what, key.c_str());
+  nlohmann::json v = nlohmann::json::parse(value, nullptr, /*allow_exceptions=*/false);
+  if (v.is_discarded()) v = value;
+  out = nlohmann::json::object();
+  nlohmann::json* node = &out;
+  for (std::size_t b = 0;;) {
+    const std::size_t e = key.find('.', b);
+    node = &(*node)[key.substr(b, e == std::string::npos ? std::string::npos : e - b)];
+    if (e == std::string::npos) break;
+    b = e + 1;
+  }
+  *node = std::move(v);
+  return Result::success();
+}
+
 }  // namespace flytrap::detail

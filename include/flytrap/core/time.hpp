@@ -1,7 +1,8 @@
 #pragma once
 // Time: seconds as double (docs/conventions.md). `Stamp` is a point on a monotonic time line
 // (simulation or sensor time); `MonotonicGate` rejects out-of-order and duplicated stamps;
-// `Stopwatch` measures wall time for solver budgets and solve-time statistics.
+// `PeriodicSchedule` runs a task every so many seconds on a ticked clock; `Stopwatch` measures
+// wall time for solver budgets and solve-time statistics.
 
 #include <chrono>
 #include <cmath>
@@ -52,6 +53,36 @@ class MonotonicGate {
   Stamp last_{};
   bool has_last_ = false;
   long rejected_ = 0;
+};
+
+/// A task due every `period` seconds of a ticked clock, counted from when it last ran: due from
+/// `last + period - kSlack` on, and at once after construction or reset().
+///
+/// The slack is the point. A tick's time carries rounding (t = tick * h), so `last + period` lands
+/// a few ulps above the tick that should run it about half the time, and `t >= last + period` alone
+/// waits for the next tick: a 0.1 s task on 0.05 s ticks then runs every 0.1 or 0.15 s (about 8 Hz).
+/// A non-finite t is never due.
+class PeriodicSchedule {
+ public:
+  static constexpr double kSlack = 1e-6;  ///< [s], far above a tick time's rounding, far below a tick
+
+  explicit PeriodicSchedule(double period = 0.0) noexcept : period_(period) {}
+
+  [[nodiscard]] bool due(double t) const noexcept { return std::isfinite(t) && t >= next_ - kSlack; }
+  /// The task ran at t: the next run is due `period` later.
+  void ran(double t) noexcept { next_ = t + period_; }
+  /// due(t), and if so ran(t): the one-call form for a task that always runs when due.
+  bool poll(double t) noexcept {
+    if (!due(t)) return false;
+    ran(t);
+    return true;
+  }
+  void reset() noexcept { next_ = -INFINITY; }
+  [[nodiscard]] double period() const noexcept { return period_; }
+
+ private:
+  double period_;
+  double next_ = -INFINITY;
 };
 
 /// Wall-clock stopwatch on std::chrono::steady_clock (monotonic).

@@ -185,6 +185,10 @@ struct GuidanceSettings {
   double f_maxv = 6.5;           ///< paper's maximum velocity factor
   // follow long range
   double long_range_step = 5.0;      ///< paper: 5 m towards each detection
+  /// Re-acquisition: SEARCH flies towards the learned path's predicted target (as FOLLOW_LONG_RANGE
+  /// flies towards a detection) and the camera looks at it, while the path is accepted and its
+  /// last sample is at most this old [s]; 0: always the paper's search pattern.
+  double reacquire_max_age = 15.0;
   double follow_altitude = 4.0;      ///< low constant altitude in FOLLOW_LONG_RANGE [m]
   // follow short range
   double standoff = 4.0;             ///< paper: 4 m from the target (horizontal, behind)
@@ -299,6 +303,7 @@ struct GuidanceSettings {
          check_in_range(break_away_time, 0.0, 10.0, "break_away_time"),
          check_in_range(break_away_drop, 0.0, 10.0, "break_away_drop"),
          check_in_range(lost_sink_speed, 0.0, 4.0, "lost_sink_speed"),
+         check_non_negative(reacquire_max_age, "reacquire_max_age"),
          check_in_range(lost_sink_clearance, 0.0, 1e3, "lost_sink_clearance")});
   }
 };
@@ -316,6 +321,9 @@ struct GuidanceInput {
   /// its learned figure eight or, before a fit, its track's trend (MissionRunner::turn_ahead,
   /// mission/learned_path.hpp); NaN: neither can tell, or not asked for.
   double target_peak_accel_ahead = NAN;
+  /// Where the learned figure eight puts the target now, for SEARCH after the track is lost
+  /// (MissionRunner::target_prediction; GuidanceSettings::reacquire_max_age); NaN: none trusted.
+  Eigen::Vector3d target_prediction = Eigen::Vector3d::Constant(NAN);
 };
 
 /// Paper's T_seg velocity: v = f_v / f_maxv * v_max.
@@ -626,8 +634,13 @@ class Guidance {
     return g;
   }
 
-  /// SEARCH: the semi-ellipse, the camera towards the arena's centre line.
+  /// SEARCH: the semi-ellipse, the camera towards the arena's centre line; with a trusted
+  /// prediction of the lost target (in.target_prediction), towards it as FOLLOW_LONG_RANGE goes
+  /// towards a detection: after a missed pass the target flies on along its figure eight, and
+  /// the pattern by the border took 10-12 s to find it again (seed 5, docs/results.md,
+  /// twenty-fifth session).
   [[nodiscard]] Goal search(const GuidanceInput& in, double search_time_s) const {
+    if (in.target_prediction.allFinite()) return follow_long_range(in, in.target_prediction);
     Goal g;
     search_.sample(search_time_s, g.position, g.velocity);
     const Eigen::Vector3d look = Eigen::Vector3d(g.position.x(), g.position.y(), 0) -

@@ -97,13 +97,14 @@ class InterceptCatchStrategy final : public CatchStrategy {
                                   .sample_period = s.sample_period,
                                   .fit_period = s.fit_period,
                                   .max_track_sigma = s.max_track_sigma}),
-        ig_(s.planner, s.guidance) {
+        ig_(s.planner, s.guidance),
+        feasible_check_(s.feasibility_period) {
     InterceptPlanner::reserve(probe_);
   }
   void reset() const {
     path_.reset();
     ig_.reset();
-    next_feasible_check_ = -INFINITY;
+    feasible_check_.reset();
     feasible_cache_ = false;
     correction_.setZero();
     last_plan_s_ = -INFINITY;
@@ -185,8 +186,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
     if (!path_.accepted()) return false;
     if (!in.ball.valid || !in.target.valid) return false;
     if (in.ball.position_sigma > s.catch_max_sigma || in.ball.age_s > 0.2) return false;
-    if (in.time_s >= next_feasible_check_) {
-      next_feasible_check_ = in.time_s + s_.feasibility_period;
+    if (feasible_check_.poll(in.time_s)) {
       feasible_cache_ = static_cast<bool>(
           ig_.planner().plan(path_.learner(), in.time_s, in.position, in.velocity, Eigen::Vector3d::Zero(), probe_));
     }
@@ -237,7 +237,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
   mutable LearnedTargetPath path_;
   mutable InterceptGuidance ig_;
   mutable InterceptPlan probe_;
-  mutable double next_feasible_check_ = -INFINITY;
+  mutable PeriodicSchedule feasible_check_;
   mutable bool feasible_cache_ = false;
   mutable Eigen::Vector3d correction_ = Eigen::Vector3d::Zero();
   mutable double last_plan_s_ = -INFINITY;

@@ -63,12 +63,15 @@ struct FitRejections {
 
 class LearnedTargetPath {
  public:
-  explicit LearnedTargetPath(const LearnedPathSettings& s = {}) : s_(s), learner_(s.learner) {}
+  explicit LearnedTargetPath(const LearnedPathSettings& s = {})
+      : s_(s), learner_(s.learner), sample_(s.sample_period), fit_(s.fit_period) {}
 
   void reset() {
     learner_.reset();
-    next_sample_ = next_fit_ = -INFINITY;
+    sample_.reset();
+    fit_.reset();
     unfitted_ = false;
+    last_sample_s_ = -INFINITY;
     fits_ = accepted_fits_ = 0;
     rejections_ = {};
   }
@@ -76,26 +79,28 @@ class LearnedTargetPath {
   /// One guidance tick at time t: sample the target estimate (valid, sigma under
   /// max_track_sigma, under 0.5 s old) and refit when due and a sample has been added since the
   /// last fit (while the track is lost a refit would fit the same samples to the same result).
-  /// A period is due kSlack early: the ticks' times carry rounding (t = tick * h), and
-  /// `t >= last + period` alone missed half the 0.1 s samples at a 0.05 s tick, learning at
-  /// about 8 Hz instead of 10 (fit schedules alike).
+  /// Both periods run on PeriodicSchedule, whose slack keeps them at 10 Hz and 2 Hz on the ticks.
   void observe(double t, const TrackEstimate& target) {
-    if (target.valid && target.position_sigma < s_.max_track_sigma && target.age_s < 0.5 &&
-        t >= next_sample_ - kSlack) {
-      if (learner_.add(Stamp(t), target.position)) unfitted_ = true;
-      next_sample_ = t + s_.sample_period;
+    if (target.valid && target.position_sigma < s_.max_track_sigma && target.age_s < 0.5 && sample_.due(t)) {
+      if (learner_.add(Stamp(t), target.position)) {
+        unfitted_ = true;
+        last_sample_s_ = t;
+      }
+      sample_.ran(t);
     }
-    if (unfitted_ && t >= next_fit_ - kSlack && learner_.size() >= s_.learner.min_points) {
+    if (unfitted_ && fit_.due(t) && learner_.size() >= s_.learner.min_points) {
       const est::PathFit& f = learner_.fit();
       accepted_fits_ += f.accepted ? 1 : 0;
       rejections_.count(f);
       ++fits_;
       unfitted_ = false;
-      next_fit_ = t + s_.fit_period;
+      fit_.ran(t);
     }
   }
 
   [[nodiscard]] bool accepted() const { return learner_.last_fit().accepted; }
+  /// The time of the last sample learned from (-inf: none since construction or reset()).
+  [[nodiscard]] double last_sample_s() const { return last_sample_s_; }
   /// Refits since construction or reset(), and how many of them were accepted.
   [[nodiscard]] int fits() const { return fits_; }
   [[nodiscard]] int accepted_fits() const { return accepted_fits_; }
@@ -119,9 +124,9 @@ class LearnedTargetPath {
  private:
   LearnedPathSettings s_;
   est::PathLearner learner_;
-  static constexpr double kSlack = 1e-6;  ///< [s], far above the ticks' rounding, far below a tick
-  double next_sample_ = -INFINITY, next_fit_ = -INFINITY;
+  PeriodicSchedule sample_, fit_;
   bool unfitted_ = false;  ///< a sample was added since the last fit
+  double last_sample_s_ = -INFINITY;
   int fits_ = 0, accepted_fits_ = 0;
   FitRejections rejections_;
 };

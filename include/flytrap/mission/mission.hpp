@@ -895,14 +895,31 @@ class MissionRunner {
     return st_.turn_forecast;
   }
 
+  /// The learned figure eight: the intercept's, or the chase's (null without its turn guard).
+  [[nodiscard]] const LearnedTargetPath* learned_path() const {
+    return intercept_ ? &intercept_->path() : chase_path_.get();
+  }
+
+  /// The target at t on the learned figure eight, when SEARCH may trust it: the path is accepted
+  /// and its last sample at most guidance.reacquire_max_age old (the phase drifts with the speed's
+  /// error while no sample arrives); NaN otherwise.
+  [[nodiscard]] Eigen::Vector3d target_prediction(double t) const {
+    const LearnedTargetPath* path = learned_path();
+    const double max_age = ms_.guidance.reacquire_max_age;
+    if (path == nullptr || !(max_age > 0) || !path->accepted() || !(t - path->last_sample_s() <= max_age))
+      return Eigen::Vector3d::Constant(NAN);
+    return path->learner().predict_target(t).p;
+  }
+
   void replan(double t) {
-    const GuidanceInput in = guidance_input(t);
+    GuidanceInput in = guidance_input(t);
     guidance_->strategy().observe(in);
     if (chase_path_) {
       chase_path_->observe(t, in.target);
       turn_trend_.observe(t, in.target, ms_.chase_path.max_track_sigma);
     }
     const State s = fsm_.state();
+    if (s == State::SEARCH) in.target_prediction = target_prediction(t);
     const Eigen::Vector3d pad(sc_.arena.takeoff_pad_center.x(), sc_.arena.takeoff_pad_center.y(), 0.0);
     const Eigen::Vector3d zone(sc_.arena.delivery_zone_center.x(), sc_.arena.delivery_zone_center.y(), 0.0);
     Goal g;
@@ -932,7 +949,13 @@ class MissionRunner {
       g.position.z() = std::max(g.position.z(), ms_.guidance.balloon_cruise_altitude);
     // keep the goal and the reference inside the geofence (margin for the hull and tracking)
     const double m = sc_.arena.geofence_margin + ms_.geofence_margin;
-    g.box_min = Eigen::Vector3d(m, m, s == State::LAND ? -1.0 : ms_.guidance.min_altitude);
+    // LAND goes below min_altitude only over its spot. In transit the floor is min_altitude as in
+    // flight: the reference shares one acceleration cap between its axes, a long horizontal turn
+    // left nothing to brake a descent begun before LAND, and the vehicle went on down to the
+    // ground 30 m from the spot (chase, 8 m/s moderate, seed 303; docs/results.md, twenty-fifth
+    // session). land() puts the goal over the spot (within 1 m) when it descends.
+    const bool over_spot = s == State::LAND && (g.position - in.position).head<2>().norm() < 1.0;
+    g.box_min = Eigen::Vector3d(m, m, over_spot ? -1.0 : ms_.guidance.min_altitude);
     g.box_max = Eigen::Vector3d(sc_.arena.size.x() - m, sc_.arena.size.y() - m, sc_.arena.size.z() - m);
     if (s == State::START_STATE || s == State::TAKE_OFF) g.box_min.z() = -1.0;
     // keep-out of the target's body: near it (horizontally), stay well below it; also with the
@@ -996,6 +1019,12 @@ class MissionRunner {
     const TrackEstimate te = target_.estimate(t), be = ball_estimate(t);
     switch (prof.gimbal) {
       case GimbalMode::SearchUp: {
+        if (fsm_.state() == State::SEARCH) {
+          if (const Eigen::Vector3d p = target_prediction(t); p.allFinite()) {
+            st_.cmd.gimbal = point_gimbal_at(cam, p);
+            break;
+          }
+        }
         const Eigen::Vector3d c = arena_.centre();
         st_.cmd.gimbal.yaw = std::atan2(c.y() - st_.own_p.y(), c.x() - st_.own_p.x());
         st_.cmd.gimbal.elevation = search_.camera_pitch_up_rad();
@@ -1074,7 +1103,7 @@ class MissionRunner {
     result_.end_reason = reason;
     result_.finished = reason == "done";
     result_.sim_time_s = world_.time();
-    if (const LearnedTargetPath* path = intercept_ ? &intercept_->path() : chase_path_.get()) {
+    if (const LearnedTargetPath* path = learned_path()) {
       result_.path_fits = path->fits();
       result_.path_fits_accepted = path->accepted_fits();
       result_.path_fit_rejections = path->rejections();

@@ -42,6 +42,7 @@
 #include <vector>
 
 #include "flytrap/core/status.hpp"
+#include "flytrap/core/time.hpp"
 #include "flytrap/core/validate.hpp"
 #include "flytrap/estimation/path_learning.hpp"
 #include "flytrap/planning/paper_planner.hpp"
@@ -412,7 +413,7 @@ class InterceptGuidance {
   enum class Phase { Idle, Tracking, Aborted };
 
   explicit InterceptGuidance(const InterceptSettings& s = {}, const InterceptGuidanceSettings& g = {})
-      : planner_(s), guidance_(g) {
+      : planner_(s), guidance_(g), replan_(g.replan_period) {
     InterceptPlanner::reserve(plan_);
     InterceptPlanner::reserve(scratch_);
   }
@@ -421,9 +422,9 @@ class InterceptGuidance {
   bool update(const est::PathLearner& learner, double now, const Eigen::Vector3d& p, const Eigen::Vector3d& v,
               const Eigen::Vector3d& a) {
     if (phase_ == Phase::Aborted && now < retry_at_) return false;
-    if (phase_ == Phase::Tracking && now < next_replan_) return true;
+    if (phase_ == Phase::Tracking && !replan_.due(now)) return true;
     if (phase_ == Phase::Tracking && now > plan_.t_intercept + 0.5) phase_ = Phase::Idle;  // passed: miss or catch
-    next_replan_ = now + guidance_.replan_period;
+    replan_.ran(now);
     if (!learner.last_fit().accepted) {
       if (phase_ == Phase::Tracking) abort(now, "path fit rejected");
       return false;
@@ -489,7 +490,8 @@ class InterceptGuidance {
   InterceptGuidanceSettings guidance_;
   InterceptPlan plan_, scratch_;
   Phase phase_ = Phase::Idle;
-  double next_replan_ = -INFINITY, retry_at_ = -INFINITY;
+  PeriodicSchedule replan_;  // every replan_period while tracking
+  double retry_at_ = -INFINITY;
   int plans_ = 0, aborts_ = 0, replans_failed_ = 0, plan_failures_ = 0;
   const char* last_abort_ = "";
   std::array<int, 5> last_rejections_{};

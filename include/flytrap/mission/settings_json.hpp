@@ -22,33 +22,12 @@
 #include <nlohmann/json.hpp>
 
 #include "flytrap/core/json_io.hpp"
+#include "flytrap/mission/learned_path_json.hpp"
 #include "flytrap/mission/mission.hpp"
 
 namespace flytrap::mission {
 
 namespace detail {
-
-/// The path learner's fields, as an object "learner" (the intercept's and the chase path's).
-template <class IO>
-void visit_learner(IO& io, est::PathLearnerSettings& l) {
-  io.object("learner", [&] {
-    io.field("capacity", l.capacity);
-    io.field("min_points", l.min_points);
-    io.field("speed_window_s", l.speed_window_s);
-    io.field("gauss_newton_iterations", l.gauss_newton_iterations);
-    io.field("warm_iterations", l.warm_iterations);
-    io.field("shape_tolerance", l.shape_tolerance);
-    io.field("max_speed", l.max_speed);
-    io.field("plane_floor", l.plane_floor);
-    io.field("accept_rms", l.accept_rms);
-    io.field("accept_max", l.accept_max);
-    io.field("accept_coverage", l.accept_coverage);
-    io.field("accept_phase_rms", l.accept_phase_rms);
-    io.field("accept_outlier_fraction", l.accept_outlier_fraction);
-    io.field("min_size", l.min_size);
-    io.field("max_size", l.max_size);
-  });
-}
 
 /// Visits every tunable field of MissionSettings with a JsonReader or JsonWriter: one list of keys.
 template <class IO>
@@ -111,6 +90,7 @@ void visit_mission_settings(IO& io, MissionSettings& m) {
     io.field("break_away_time", g.break_away_time);
     io.field("break_away_drop", g.break_away_drop);
     io.field("lost_sink_speed", g.lost_sink_speed);
+    io.field("reacquire_max_age", g.reacquire_max_age);
     io.field("lost_sink_clearance", g.lost_sink_clearance);
   });
   io.object("search", [&] {
@@ -171,17 +151,11 @@ void visit_mission_settings(IO& io, MissionSettings& m) {
     io.field("max_substep", p.max_substep);
   });
   io.object("chase_path", [&] {
-    auto& c = m.chase_path;
-    io.field("sample_period", c.sample_period);
-    io.field("fit_period", c.fit_period);
-    io.field("max_track_sigma", c.max_track_sigma);
-    visit_learner(io, c.learner);
+    visit_learned_path(io, m.chase_path);
   });
   io.object("intercept", [&] {
     auto& i = m.intercept;
-    io.field("sample_period", i.sample_period);
-    io.field("fit_period", i.fit_period);
-    io.field("max_track_sigma", i.max_track_sigma);
+    visit_learned_path_sampling(io, i);
     io.field("feasibility_period", i.feasibility_period);
     io.field("pass_time", i.pass_time);
     io.field("rise_through", i.rise_through);
@@ -250,19 +224,8 @@ inline Result load_mission_settings_file(const std::string& path, MissionSetting
 /// (an object, for echoing what was set) and loads it over `out`.
 inline Result set_mission_setting(const std::string& key, const std::string& value, MissionSettings& out,
                                   nlohmann::json* patch = nullptr) {
-  if (key.empty() || key.front() == '.' || key.back() == '.' || key.find("..") != std::string::npos)
-    return Result::error(Status::InvalidInput, "mission setting '%s': not a dotted key", key.c_str());
-  nlohmann::json v = nlohmann::json::parse(value, nullptr, /*allow_exceptions=*/false);
-  if (v.is_discarded()) v = value;
-  nlohmann::json j = nlohmann::json::object();
-  nlohmann::json* node = &j;
-  for (std::size_t b = 0;;) {
-    const std::size_t e = key.find('.', b);
-    node = &(*node)[key.substr(b, e == std::string::npos ? std::string::npos : e - b)];
-    if (e == std::string::npos) break;
-    b = e + 1;
-  }
-  *node = v;
+  nlohmann::json j;
+  if (Result r = flytrap::detail::dotted_key_object(key, value, "mission setting", j); !r) return r;
   if (Result r = load_mission_settings(j, out); !r) return r;
   if (patch) patch->merge_patch(j);
   return Result::success();
