@@ -66,7 +66,18 @@ void BM_PathLearnerColdFit(benchmark::State& state) {
   st.accept_rms = 1e-3;
   refit_after_new_detections(state, st);
 }
-BENCHMARK(BM_PathLearnerColdFit)->Arg(300)->Arg(600)->Arg(1200)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_PathLearnerColdFit)->Arg(150)->Arg(300)->Arg(600)->Arg(1200)->Unit(benchmark::kMicrosecond);
+
+// The same cold refit with the mission's five starting shapes (PathLearnerSettings::cold_starts,
+// used until a fit is first accepted: the mission's learner then holds 100-300 samples).
+void BM_PathLearnerColdFitFiveStarts(benchmark::State& state) {
+  flytrap::est::PathLearnerSettings st;
+  st.capacity = static_cast<int>(state.range(0));
+  st.accept_rms = 1e-3;
+  st.cold_starts = 5;
+  refit_after_new_detections(state, st);
+}
+BENCHMARK(BM_PathLearnerColdFitFiveStarts)->Arg(150)->Arg(300)->Unit(benchmark::kMicrosecond);
 
 void BM_PathLearnerPredict(benchmark::State& state) {
   auto learner = std::make_unique<PathLearner>();

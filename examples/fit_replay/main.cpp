@@ -6,8 +6,9 @@
 //   flytrap-fit-replay --csv DIR/trajectory.csv [--from S] [--to S] [--set KEY=VALUE]...
 //       [--fits FILE.csv] [--json FILE] [--quiet]
 //
-// The settings are mission::LearnedPathSettings' defaults, which are the intercept's and the
-// chase path's (mission.intercept.* and mission.chase_path.* in flytrap-mission's --set).
+// The settings are the intercept's (mission::LearnedPathSettings' defaults with
+// mission::intercept_learner_settings(): mission.intercept.* in flytrap-mission's --set); the
+// chase's turn-guard path (mission.chase_path.*) differs only by --set learner.cold_starts=1.
 // --set changes one of them with the same key names below those prefixes (learner.capacity,
 // learner.speed_window_s, ..., sample_period, fit_period, max_track_sigma; the one key list is
 // mission/learned_path_json.hpp), so a change to the learner can be tried on a logged track
@@ -84,6 +85,7 @@ int main(int argc, char** argv) {
   double from = -INFINITY, to = INFINITY;
   bool quiet = false;
   mission::LearnedPathSettings ls;
+  ls.learner = mission::intercept_learner_settings();
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {

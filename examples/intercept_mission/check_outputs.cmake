@@ -29,7 +29,8 @@ foreach(k trials caught trial_success_rate attempts attempt_success_rate median_
           trial_success_ci95 attempt_success_ci95 strategy missed_attempts median_miss_distance_m
           median_capture_relative_speed_mps missed_attempts_by_closest_m missed_attempts_by_end
           miss_median_abs_along_cross_vertical_m miss_median_abs_estimate_error_along_cross_vertical_m
-          miss_median_abs_plan_error_along_cross_vertical_m target_speed_mps wind duration_s settings)
+          miss_median_abs_plan_error_along_cross_vertical_m target_speed_mps wind duration_s settings
+          attempts_by_kind median_first_attempt_after_detection_s median_gap_after_miss_s)
   json_get(v "${j}" ${k})
 endforeach()
 
@@ -73,6 +74,13 @@ foreach(i 0 1)
   math(EXPR sum_attempts "${sum_attempts} + ${a}")
   math(EXPR sum_collisions "${sum_collisions} + ${k}")
 endforeach()
+# the chase (this campaign's strategy): every attempt is the chase's
+json_get(kc "${j}" attempts_by_kind chase attempts)
+json_get(ki "${j}" attempts_by_kind intercept attempts)
+json_get(kcc "${j}" attempts_by_kind chase caught)
+if(NOT kc EQUAL attempts OR NOT ki EQUAL 0 OR NOT kcc EQUAL caught)
+  fail("attempts_by_kind chase ${kc} (caught ${kcc}), intercept ${ki}: the chase campaign had ${attempts} attempts, ${caught} caught")
+endif()
 if(NOT sum_caught EQUAL caught OR NOT sum_attempts EQUAL attempts OR NOT sum_collisions EQUAL collisions)
   fail("summary caught/attempts/collisions ${caught}/${attempts}/${collisions} disagree with the per-trial sums "
        "${sum_caught}/${sum_attempts}/${sum_collisions}")

@@ -256,7 +256,7 @@ nlohmann::json trial_json(const TrialResult& r) {
                               {"other", fr.other}};
   nlohmann::json att = nlohmann::json::array();
   for (const auto& a : r.attempt_log) {
-    att.push_back({{"start_s", a.start_s}, {"end_s", a.end_s}, {"caught", a.caught},
+    att.push_back({{"start_s", a.start_s}, {"end_s", a.end_s}, {"caught", a.caught}, {"kind", a.chase ? "chase" : "intercept"},
                    {"min_ball_distance_m", a.min_ball_distance}, {"relative_speed_mps", a.relative_speed},
                    {"closest_along_cross_vertical_m", {a.along, a.cross, a.vertical}},
                    {"estimate_error_along_cross_vertical_m", {a.est_along, a.est_cross, a.est_vertical}},
@@ -443,9 +443,9 @@ void print_summary(const TrialResult& r, const sim::Scenario& sc, const char* st
     std::printf("  catch                  : at %.1f s, %.1f s after the first detection\n", r.catch_time_s, r.time_to_catch_s);
   std::printf("  attempts               : %d (%d missed)\n", r.attempts, r.misses);
   for (const auto& a : r.attempt_log)
-    std::printf("    %6.1f - %6.1f s  %-10s closest %.2f m (along %+.2f cross %+.2f vert %+.2f; estimate error %+.2f %+.2f %+.2f)"
+    std::printf("    %6.1f - %6.1f s  %-9s %-10s closest %.2f m (along %+.2f cross %+.2f vert %+.2f; estimate error %+.2f %+.2f %+.2f)"
                 " at %.2f m/s relative\n",
-                a.start_s, a.end_s, a.caught ? "caught" : attempt_end(a), a.caught ? 0.0 : a.min_ball_distance, a.along,
+                a.start_s, a.end_s, a.chase ? "chase" : "intercept", a.caught ? "caught" : attempt_end(a), a.caught ? 0.0 : a.min_ball_distance, a.along,
                 a.cross, a.vertical, a.est_along, a.est_cross, a.est_vertical, a.relative_speed);
   std::printf("  min distance to target : %.2f m (hull to body; <0 is a collision), collisions %d, tether contacts %d\n",
               r.min_target_clearance, r.collisions, r.tether_contacts);
@@ -607,7 +607,14 @@ int main(int argc, char** argv) {
   // misses by the closest approach (the gross ones never came near the ball) and by why they ended
   int miss_by_closest[4] = {0, 0, 0, 0};
   std::map<std::string, int> miss_by_end = {{"completed", 0}, {"stale", 0}, {"no_plan", 0}, {"left_state", 0}};
+  // when attempts come: the first after the first detection, the next after each miss [s]
+  std::vector<double> first_attempt, gap_after_miss;
+  int kind_attempts[2] = {0, 0}, kind_caught[2] = {0, 0};  // chase, intercept
   for (const auto& r : results) {
+    if (!r.attempt_log.empty() && r.first_detection_s >= 0)
+      first_attempt.push_back(r.attempt_log.front().start_s - r.first_detection_s);
+    for (std::size_t k = 0; k + 1 < r.attempt_log.size(); ++k)
+      if (!r.attempt_log[k].caught) gap_after_miss.push_back(r.attempt_log[k + 1].start_s - r.attempt_log[k].end_s);
     caught += r.caught;
     attempts += r.attempts;
     collisions += r.collisions;
@@ -618,6 +625,8 @@ int main(int argc, char** argv) {
     sim_total += r.sim_time_s;
     if (r.end_reason != "done" && r.end_reason != "time" && r.end_reason != "caught") ++ended;
     for (const auto& a : r.attempt_log) {
+      ++kind_attempts[a.chase ? 0 : 1];
+      kind_caught[a.chase ? 0 : 1] += a.caught;
       if (std::isfinite(a.vel_rms_along)) {
         vel_rms[0].push_back(a.vel_rms_along);
         vel_rms[1].push_back(a.vel_rms_cross);
@@ -692,6 +701,10 @@ int main(int argc, char** argv) {
     j["missed_attempts_by_closest_m"] = {{"under_0.3", miss_by_closest[0]}, {"0.3_to_0.6", miss_by_closest[1]},
                                          {"0.6_to_2", miss_by_closest[2]}, {"over_2", miss_by_closest[3]}};
     j["missed_attempts_by_end"] = miss_by_end;
+    j["attempts_by_kind"] = {{"chase", {{"attempts", kind_attempts[0]}, {"caught", kind_caught[0]}}},
+                             {"intercept", {{"attempts", kind_attempts[1]}, {"caught", kind_caught[1]}}}};
+    j["median_first_attempt_after_detection_s"] = q(first_attempt, 0.5);
+    j["median_gap_after_miss_s"] = q(gap_after_miss, 0.5);
     j["end_at_catch"] = o.end_at_catch;
     j["collisions"] = collisions;
     j["pole_collisions"] = poles;
@@ -726,6 +739,10 @@ int main(int argc, char** argv) {
     std::printf("  per attempt  : %d / %d = %.1f %%  (95 %% Wilson %.1f - %.1f %%)\n", caught, attempts,
                 attempts ? 100.0 * caught / attempts : 0.0, 100 * alo, 100 * ahi);
     std::printf("  time to catch: median %.1f s, p90 %.1f s (from the first detection)\n", med, p90);
+    std::printf("  attempts     : chase %d (%d caught), intercept %d (%d caught); the first a median %.1f s after the"
+                " first detection, the next a median %.1f s after a miss\n",
+                kind_attempts[0], kind_caught[0], kind_attempts[1], kind_caught[1], quantile(first_attempt, 0.5),
+                quantile(gap_after_miss, 0.5));
     std::printf("  capture rel. speed: median %.2f m/s; missed attempts %zu, miss distance median %.2f m, p90 %.2f m\n",
                 quantile(vrel, 0.5), miss.size(), quantile(miss, 0.5), quantile(miss, 0.9));
     std::printf("  misses, median |along|,|cross|,|vertical| [m]: closest %.2f %.2f %.2f; estimate error %.2f %.2f %.2f;"

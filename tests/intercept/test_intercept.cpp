@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <memory>
 #include <random>
+#include <vector>
 
 #include "flytrap/mission/intercept_strategy.hpp"
 #include "flytrap/mission/learned_path.hpp"
@@ -60,6 +61,15 @@ struct Scene {
     t.a = track.truth_acceleration[j];
     return PathLearner::ball_below(t, 1.45);
   }
+};
+
+// The guidance's first plan, from (50, 5, 4) at rest, 40 s into an 8 m/s track.
+struct FirstPlan {
+  Scene scene{8.0};
+  InterceptGuidance guidance;
+  double now = scene.track.tau[scene.cursor - 1];
+  Eigen::Vector3d p{50, 5, 4}, v = Eigen::Vector3d::Zero(), a = Eigen::Vector3d::Zero();
+  bool planned = guidance.update(*scene.learner, now, p, v, a);
 };
 
 }  // namespace
@@ -157,11 +167,9 @@ TEST(InterceptGuidance, KeepsItsCommitmentAndMeetsTheBall) {
   // The interceptor flies the plan perfectly (state taken from the reference); detections keep
   // arriving and the learner keeps refitting; the guidance re-plans at 2 Hz on the committed
   // intercept time and the vehicle ends where the true ball is.
-  Scene scene(8.0);
-  InterceptGuidance guidance;
-  double now = scene.track.tau[scene.cursor - 1];
-  Eigen::Vector3d p(50, 5, 4), v = Eigen::Vector3d::Zero(), a = Eigen::Vector3d::Zero();
-  ASSERT_TRUE(guidance.update(*scene.learner, now, p, v, a));
+  FirstPlan f;
+  auto& [scene, guidance, now, p, v, a, planned] = f;
+  ASSERT_TRUE(planned);
   const double t_capture = guidance.plan().t_intercept;
   int updates = 0;
   while (now < t_capture - 0.01) {
@@ -178,6 +186,31 @@ TEST(InterceptGuidance, KeepsItsCommitmentAndMeetsTheBall) {
   guidance.plan().reference(t_capture, p, v, a);
   const Eigen::Vector3d gripper = p + guidance.planner().settings().gripper_offset * Eigen::Vector3d::UnitZ();
   EXPECT_LT((gripper - scene.true_ball(t_capture)).norm(), 0.4);
+}
+
+TEST(InterceptGuidance, ReplansEveryReplanPeriodOnTheMissionsTicks) {
+  // The mission calls update() every 0.05 s on a clock summed tick by tick, so "0.5 s later"
+  // arrives as 0.49999999... or 0.50000001... A plain `now < next` gate re-planned after 0.5 s
+  // or 0.55 s at random (the twenty-fourth and twenty-fifth sessions' PeriodicSchedule fix).
+  FirstPlan f;
+  auto& [scene, guidance, now, p, v, a, planned] = f;
+  ASSERT_TRUE(planned);
+  (void)scene;
+  const double commit_at = guidance.plan().t_intercept - 1.0;  // InterceptGuidanceSettings::commit_time
+  std::vector<double> starts{guidance.plan().t_start};
+  while (now + 0.05 < commit_at - 1e-3) {  // every call before the commitment re-plans when due
+    now += 0.05;
+    guidance.plan().reference(now, p, v, a);
+    ASSERT_TRUE(guidance.update(*scene.learner, now, p, v, a)) << guidance.last_abort();
+    if (guidance.plan().t_start != starts.back()) starts.push_back(guidance.plan().t_start);
+  }
+  EXPECT_EQ(guidance.plans(), 1);
+  EXPECT_EQ(guidance.replans_failed(), 0) << guidance.last_replan_failure().c_str();
+  ASSERT_GE(starts.size(), 3u) << "the plan must run long enough to re-plan at least twice";
+  for (size_t i = 1; i < starts.size(); ++i)
+    EXPECT_NEAR(starts[i] - starts[i - 1], 0.5, 1e-6) << "re-plan " << i;
+  // and none was skipped: one re-plan per 0.5 s up to the commitment
+  EXPECT_EQ(static_cast<int>(starts.size()), 1 + static_cast<int>((now - starts.front()) / 0.5 + 1e-6));
 }
 
 TEST(InterceptGuidance, AbortsWhenTheFitIsLostAndRetriesLater) {
@@ -240,6 +273,75 @@ TEST(InterceptCatchStrategy, RisesOnThroughTheBallAfterTheInterceptThenDrops) {
                                    rise * st.lead_time * e3;  // the lead term loses the rise
   EXPECT_LT((g.position - expected).norm(), 1e-6);
   EXPECT_LT((g.velocity - vb).norm(), 1e-9);
+}
+
+TEST(InterceptCatchStrategy, ChasesUntilTheFigureEightIsLearned) {
+  // Before its first accepted fit the intercept cannot plan (the learner needs ~15 s of track and
+  // most of a lap); meanwhile up to chase_attempts (1) attempts are the paper's chase: the chase's
+  // guard, plan and end, exactly. Once the fit is accepted, attempts are intercepts.
+  Scene scene(8.0, 0.0);
+  const flytrap::mission::GuidanceSettings gs;
+  const flytrap::mission::ChaseStrategy chase;
+  flytrap::mission::GuidanceInput in;
+  in.time_s = scene.track.tau[0];
+  in.target.valid = true;
+  in.target.started = true;
+  in.target.position_sigma = 0.1;
+  in.target.age_s = 0.0;
+  in.target.position = scene.track.measured[0];
+  in.target.velocity = Eigen::Vector3d(8, 0, 0);
+  in.ball = in.target;
+  in.ball.position_sigma = 0.05;
+  in.ball.position.z() -= 1.45;
+  in.position = flytrap::mission::follow_short_goal(in, gs).position;  // on the follow pose, matched
+  in.velocity = in.target.velocity;
+  ASSERT_TRUE(chase.feasible(in, gs)) << "the premise: the chase would attempt now";
+
+  EXPECT_FALSE(InterceptCatchStrategy().feasible(in, gs)) << "by default no attempt without a learned path";
+
+  InterceptStrategySettings one;
+  one.chase_attempts = 1;
+  one.planner = InterceptSettings{};  // intercepts up to 14 s ahead, as above
+  const InterceptCatchStrategy strategy(one);
+  ASSERT_FALSE(strategy.learner().last_fit().accepted);
+  EXPECT_TRUE(strategy.chases());
+  EXPECT_TRUE(strategy.feasible(in, gs));
+  flytrap::mission::GuidanceInput far = in;
+  far.position.x() += 5.0;  // off the follow pose: the chase's guard says no, and so does the strategy
+  EXPECT_FALSE(chase.feasible(far, gs));
+  EXPECT_FALSE(strategy.feasible(far, gs));
+  flytrap::mission::CatchPlan plan, chase_plan;
+  strategy.begin(in, gs, plan);
+  chase.begin(in, gs, chase_plan);
+  EXPECT_TRUE(strategy.chasing());
+  EXPECT_FALSE(strategy.plan_stats().reported);  // the chase keeps no planner statistics
+  EXPECT_FALSE(strategy.chases()) << "one chase attempt: the next waits for the figure eight";
+  EXPECT_FALSE(strategy.feasible(in, gs));
+  for (double dt : {0.0, 0.3, 0.6}) {
+    flytrap::mission::GuidanceInput later = in;
+    later.time_s += dt;
+    EXPECT_LT((strategy.goal(later, gs, plan).position - chase.goal(later, gs, chase_plan).position).norm(), 1e-12);
+    EXPECT_EQ(strategy.finished(later, gs, plan), chase.finished(later, gs, chase_plan));
+  }
+  flytrap::mission::GuidanceInput after = in;
+  after.time_s += chase_plan.duration + gs.catch_pass_time + 0.05;
+  EXPECT_EQ(strategy.finished(after, gs, plan), flytrap::mission::PlanEnd::Completed);
+
+  // learn the figure eight: the next attempt is an intercept
+  flytrap::mission::GuidanceInput obs = in;
+  for (size_t k = 0; k < scene.track.tau.size() && scene.track.tau[k] <= 40.0; ++k) {
+    obs.time_s = scene.track.tau[k];
+    obs.target.position = scene.track.measured[k];
+    strategy.observe(obs);
+  }
+  ASSERT_TRUE(strategy.learner().last_fit().accepted);
+  EXPECT_FALSE(strategy.chases());
+  obs.position = Eigen::Vector3d(50, 5, 4);
+  obs.velocity.setZero();
+  strategy.begin(obs, gs, plan);
+  EXPECT_FALSE(strategy.chasing());
+  EXPECT_EQ(strategy.intercept_guidance().phase(), InterceptGuidance::Phase::Tracking);
+  EXPECT_TRUE(strategy.plan_stats().reported);
 }
 
 TEST(InterceptPlanner, PlanAllocatesNothing) {

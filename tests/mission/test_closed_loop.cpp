@@ -2,6 +2,7 @@
 // seeded and short: the target is found and the ball caught within ~2 simulated minutes.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 
@@ -396,6 +397,33 @@ TEST(MissionClosedLoop, AfterAMissedPassSearchFindsTheTargetOnItsLearnedPath) {
   after_miss(*pattern, pattern_search_s, pattern_gap_s);
   EXPECT_GT(pattern_search_s, 5.0);
   EXPECT_GT(pattern_gap_s, 15.0);
+}
+
+TEST(MissionClosedLoop, LandKeepsMinAltitudeUntilItIsOverItsSpot) {
+  // Chase, 8 m/s, moderate wind, seed 303: the time runs out at 110 s with the vehicle 45 m from
+  // the pad, descending. The reference's one acceleration cap went to the horizontal transit and
+  // nothing braked the descent: the vehicle flew on along the ground (z 0 at x 50) and then out
+  // of the geofence (3 violations; docs/results.md, twenty-fifth session). LAND's goal floor is
+  // min_altitude until the goal is over the spot.
+  constexpr std::uint64_t kSeed = 303;
+  const sim::Scenario sc = scenario(kSeed, 8.0, 150.0, sim::WindPreset::Moderate);
+  const MissionSettings ms;
+  const auto runner = run_runner(sc, ms);
+  const TrialResult& r = runner->result();
+  ASSERT_FALSE(r.caught) << "the premise: LAND flies back to the pad";
+  EXPECT_EQ(r.geofence_violations, 0);
+  EXPECT_EQ(r.hard_landings, 0);
+  int in_transit = 0;
+  double lowest = INFINITY;
+  for (const auto& x : runner->log()) {
+    if (x.state != State::LAND) continue;
+    const Eigen::Vector2d pad = sc.arena.takeoff_pad_center;
+    if ((x.interceptor.head<2>() - pad).norm() < 2.0) continue;
+    ++in_transit;
+    lowest = std::min(lowest, x.interceptor.z());
+  }
+  ASSERT_GT(in_transit, 100) << "the premise: LAND starts far from the pad";
+  EXPECT_GT(lowest, ms.guidance.min_altitude - 0.3);  // 1.47 m with the floor, 0 without
 }
 
 TEST(MissionClosedLoop, InterceptSameSeedSameResult) {

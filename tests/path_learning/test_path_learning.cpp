@@ -196,6 +196,36 @@ TEST(PathLearner, AspectRatioAndPartialCoverage) {
   EXPECT_EQ(fit.failed, flytrap::est::kFitCoverage);
 }
 
+TEST(PathLearner, ColdStartsFindTheShapeFromHalfALap) {
+  // 14 s of track at 8 m/s on a 41 x 43 m figure eight (the size of 8 m/s light seed 301's):
+  // about half a lap. The extents see a shorter curve than the true one, and from their start
+  // alone Gauss-Newton settles on a wrong, shorter shape (rms 2-6 m); among the longer,
+  // shifted starts one reaches the true shape (rms at the 0.15 m noise).
+  const Lemniscate c = flytrap::test::tilted_lemniscate(8, 10, 41, 43, Eigen::Vector3d(50, 20, 11));
+  for (double t0 : {1.0, 2.0, 4.0, 5.0}) {
+    const Track tr = simulate(c, 8.0, 14.0, 10.0, 0.15, 0.0, 7, t0);
+    auto fit_with = [&](int starts) {
+      PathLearnerSettings st;
+      st.min_points = 60;
+      st.cold_starts = starts;
+      auto learner = std::make_unique<PathLearner>(st);
+      for (size_t i = 0; i < tr.tau.size(); ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
+      return learner->fit();
+    };
+    const auto one = fit_with(1);
+    const auto five = fit_with(5);
+    EXPECT_GT(one.rms, 1.5) << "t0 " << t0 << ": the premise, one start fails";
+    EXPECT_LT(five.rms, 0.3) << "t0 " << t0;
+    EXPECT_NEAR(five.curve.a, 41.0, 1.5) << "t0 " << t0;
+    EXPECT_NEAR(five.curve.b, 43.0, 2.5) << "t0 " << t0;
+    EXPECT_LT((five.curve.center - c.center).norm(), 1.5) << "t0 " << t0;
+    EXPECT_GT(five.coverage, 0.45);  // half a lap: accepted once accept_coverage allows it
+  }
+  PathLearnerSettings bad;
+  bad.cold_starts = 0;
+  EXPECT_FALSE(bad.validate());
+}
+
 TEST(PathLearner, PredictionErrorAtHorizons) {
   // Simulated tracks: 3 seeds, random plane and size, speed 8 m/s with +-3 % jitter, detections
   // at 15 Hz with 0.2 m noise and 3 % outliers; learn for 45 s, then predict 0.5 .. 4 s ahead at

@@ -102,6 +102,12 @@ struct PathLearnerSettings {
   double speed_window_s = 20.0;   ///< phase/speed fitted over the most recent window
   int gauss_newton_iterations = 25;  ///< cold start (first fit)
   int warm_iterations = 4;           ///< later fits start from the previous one
+  /// Until a fit is first accepted, the (cold) fits try this many starting shapes and keep the
+  /// one closest to the data: the extents' shape, then 1.4 and 1.8 times as long, shifted either
+  /// way along the axis. Before a full lap the track's extent is shorter than the curve and the
+  /// extents' start fell into a shorter wrong shape (rms ~1.8 m) the fit kept for seconds.
+  /// (Later cold fits, after a rejected one, have the whole track: one start.)
+  int cold_starts = 1;
   /// Gauss-Newton stops when an iteration lowers the squared-distance sum by less than this
   /// fraction of it (0: runs every iteration). Without it a cold fit ran all 25 iterations and
   /// a warm one all 4: over 1200 samples 7.4 -> 5.5 ms cold, 1.9 -> 0.9 ms warm
@@ -120,6 +126,8 @@ struct PathLearnerSettings {
 
   [[nodiscard]] Result validate() const {
     if (capacity < 16) return Result::error(Status::InvalidInput, "capacity must be >= 16 (got %d)", capacity);
+    if (cold_starts < 1 || cold_starts > 16)
+      return Result::error(Status::InvalidInput, "cold_starts must be in [1, 16] (got %d)", cold_starts);
     if (min_points < 10 || min_points > capacity)
       return Result::error(Status::InvalidInput, "min_points must be in [10, capacity] (got %d)", min_points);
     return first_error({check_positive(speed_window_s, "speed_window_s"), check_positive(max_speed, "max_speed"),
@@ -182,6 +190,7 @@ class PathLearner {
     param_.resize(n);
     dist_.resize(n);
     residual_.resize(n);
+    best_param_.resize(n);
     inlier_.resize(n);
   }
 
@@ -195,6 +204,7 @@ class PathLearner {
     gate_.reset();
     rejected_nan_ = 0;
     fit_ = PathFit{};
+    ever_accepted_ = false;
   }
 
   /// Add a target observation (world frame). NaN, duplicated or out-of-order stamps are rejected.
@@ -244,8 +254,12 @@ class PathLearner {
     }
     dropped_ = 0;
     fit_plane(out);
-    if (warm) warm_shape(out, fit_.curve); else init_shape(out);
-    fit_shape(out, warm ? settings_.warm_iterations : settings_.gauss_newton_iterations);
+    if (warm) {
+      warm_shape(out, fit_.curve);
+      fit_shape(out, settings_.warm_iterations);
+    } else {
+      cold_shape(out);
+    }
     // points moved off the wrong branch, and the shape refitted; a few rounds, as each refit
     // brings more of a wrongly followed stretch under the test
     for (int round = 0; round < 3 && repair_branches(); ++round) fit_shape(out, settings_.warm_iterations);
@@ -254,6 +268,7 @@ class PathLearner {
     out.perimeter = arc_[kTable];
     fit_phase(out);
     assess(out);
+    ever_accepted_ = ever_accepted_ || out.accepted;
     return fit_ = out;
   }
 
@@ -482,7 +497,44 @@ class PathLearner {
         prev.a, prev.b;
   }
 
-  void fit_shape(PathFit& out, int max_iterations) {
+  // Cold start: Gauss-Newton from the extents' shape, and until a fit has been accepted from
+  // cold_starts - 1 longer ones too; the cheapest kept.
+  void cold_shape(PathFit& out) {
+    init_shape(out);
+    const Eigen::Matrix<double, 5, 1> base = shape_;
+    double best = fit_shape(out, settings_.gauss_newton_iterations);
+    if (ever_accepted_ || settings_.cold_starts <= 1) return;
+    Eigen::Matrix<double, 5, 1> best_shape = shape_;
+    std::copy(param_.begin(), param_.begin() + count_, best_param_.begin());
+    for (int i = 1; i < settings_.cold_starts; ++i) {
+      const double scale = 1.0 + 0.4 * ((i + 1) / 2);  // 1.4, 1.4, 1.8, 1.8, 2.2, ...
+      const double sign = i % 2 ? 1.0 : -1.0;
+      shape_ = base;
+      shape_(3) = std::clamp(base(3) * scale, settings_.min_size, settings_.max_size);
+      shape_(0) += sign * (shape_(3) - base(3));  // the seen stretch at one end of the longer curve
+      assigned_ = 0;
+      const double c = fit_shape(out, settings_.gauss_newton_iterations);
+      if (c < best) {
+        best = c;
+        best_shape = shape_;
+        std::copy(param_.begin(), param_.begin() + count_, best_param_.begin());
+      }
+    }
+    shape_ = best_shape;
+    std::copy(best_param_.begin(), best_param_.begin() + count_, param_.begin());
+    assigned_ = count_;
+    set_curve(out, shape_);
+  }
+
+  void set_curve(PathFit& out, const Eigen::Matrix<double, 5, 1>& z) const {
+    out.curve.center = plane_origin_ + z(0) * out.curve.e1 + z(1) * out.curve.e2;
+    out.curve.theta = z(2);
+    out.curve.a = z(3);
+    out.curve.b = z(4);
+  }
+
+  // Levenberg-Marquardt from shape_; returns the final cost (sum of squared inlier residuals).
+  double fit_shape(PathFit& out, int max_iterations) {
     Eigen::Matrix<double, 5, 1> z = shape_;
     double lambda = 1e-3;
     double cost = residual_cost(z);
@@ -526,11 +578,8 @@ class PathLearner {
     }
     shape_ = z;
     out.iterations += stopped ? it + 1 : it;  // the stopping iteration was solved too
-    // express the fit in world terms: in-plane centre offset and rotation
-    out.curve.center = plane_origin_ + z(0) * out.curve.e1 + z(1) * out.curve.e2;
-    out.curve.theta = z(2);
-    out.curve.a = z(3);
-    out.curve.b = z(4);
+    set_curve(out, z);  // in world terms: in-plane centre offset and rotation
+    return cost;
   }
 
   // Every inlier's in-plane residual at its parameter into residual_[k] (in time order), and
@@ -723,9 +772,11 @@ class PathLearner {
   std::vector<double> param_;           // chronological curve parameters
   std::vector<double> dist_;            // scratch
   std::vector<double> residual_;        // scratch: the inliers' residuals (inlier_residuals())
+  std::vector<double> best_param_;      // scratch: the best cold start's curve parameters
   std::vector<char> inlier_;            // ring-indexed
   std::array<double, kTable + 1> arc_{};
   Eigen::Matrix<double, 5, 1> shape_ = Eigen::Matrix<double, 5, 1>::Zero();
+  bool ever_accepted_ = false;  // a fit has been accepted since the last reset()
   Eigen::Vector3d plane_origin_ = Eigen::Vector3d::Zero();
   int count_ = 0, head_ = 0;
   int assigned_ = 0;  // leading observations (chronological) whose param_ is valid

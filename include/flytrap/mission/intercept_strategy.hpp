@@ -18,6 +18,10 @@
 //    for `rise_through` (as long as it rose into the cage), then drops away.
 //  - finished(): Completed once the intercept time has passed by `pass_time`, NoPlan after
 //    `max_no_plan` without a plan.
+//  - Until the figure eight is first learned (no accepted fit yet), up to `chase_attempts`
+//    attempts are the paper's chase (ChaseStrategy, its guard and its plan): the learner needs
+//    ~15 s of track and most of a lap before its first accepted fit, and the chase can attempt
+//    in that time. An attempt keeps the kind it began with.
 //
 // The strategy is owned by the runner and holds state (the learner, the guidance): the
 // CatchStrategy interface is const, so that state is `mutable` here (one strategy object per
@@ -37,12 +41,18 @@
 namespace flytrap::mission {
 
 struct InterceptStrategySettings {
-  /// 150 samples at 10 Hz: ~15 s of track, most of one figure eight at 8 m/s, before a first fit;
-  /// the fit over the last 1200 (120 s of track, 3-4 figure eights): a refit costs in proportion
-  /// to the samples kept (bench_path_learning: 1.9 ms against 6.3 ms with the learner's default
-  /// 4096, 410 s of track); 15-minute trials longer than 600 s ran at 52x real time against 43x,
-  /// catching 299 against 300 of 300 (docs/results.md, nineteenth session)
-  est::PathLearnerSettings learner{.capacity = 1200, .min_points = 150};
+  /// 150 samples at 10 Hz (~15 s of track) before a first fit; the fit over the last 1200 (120 s
+  /// of track, 3-4 figure eights): a refit costs in proportion to the samples kept
+  /// (bench_path_learning: 1.9 ms against 6.3 ms with the learner's default 4096, 410 s of
+  /// track); 15-minute trials longer than 600 s ran at 52x real time against 43x, catching 299
+  /// against 300 of 300 (docs/results.md, nineteenth session). Until a fit is first accepted
+  /// it tries five starting shapes (PathLearnerSettings::cold_starts): before a full lap the
+  /// extents' start alone settled on a wrong, shorter shape. 8 m/s light: 150 s, seeds 301-600,
+  /// caught 271 -> 277 (+7 / -1); 15 minutes, seeds 1-300, 300 -> 300, median 54.7 -> 54.5 s.
+  /// Fitting from 100 samples and half the curve as well caught 280 at 150 s but made the fits
+  /// rougher: 15 minutes, 40.4 -> 31.7 % per attempt, p90 99.8 -> 105.4 s (docs/results.md,
+  /// twenty-sixth session).
+  est::PathLearnerSettings learner = intercept_learner_settings();
   /// intercepts 2-6 s ahead: the vehicle waits in FOLLOW_SHORT_RANGE until a straight crossing
   /// is that close (long plans from a state moving the other way wander and fail)
   InterceptSettings planner{.t_min = 2.0, .t_max = 6.0};
@@ -66,6 +76,13 @@ struct InterceptStrategySettings {
   /// 300 trials at 8 m/s light caught 121 / 162 / 150 / 114 / 69 at 0 / 0.03 / 0.06 / 0.09 /
   /// 0.12 s, and 151 against 0.06's 123 at 0.035 on the held-out seeds 301-600 [s]
   double lead_time = 0.035;
+  /// Before the first accepted fit, attempt as the chase does this many times at most instead of
+  /// waiting (0: no attempt before the figure eight is learned). Measured, and off: the chase's
+  /// attempt came 11 s earlier (first attempt a median 22.8 s after the first detection, not
+  /// 34.1 s) but caught a quarter of the time, and its pass lost the track the learner needed:
+  /// 300 trials at 8 m/s light, 150 s, caught 271 / 262 / 245 with 0 / 1 / 2 chase attempts,
+  /// one collision with each of 1 and 2 (docs/results.md, twenty-sixth session).
+  int chase_attempts = 0;
 
   /// Its own fields (the planner's and learner's settings have their own validate(), called
   /// once the scenario's geometry is filled in): positive periods and time constants, and the
@@ -82,7 +99,8 @@ struct InterceptStrategySettings {
                                 check_non_negative(correction_max, "mission.intercept.correction_max"),
                                 check_positive(correction_fresh, "mission.intercept.correction_fresh"),
                                 check_positive(stiffness, "mission.intercept.stiffness"),
-                                check_in_range(lead_time, -0.5, 0.5, "mission.intercept.lead_time")});
+                                check_in_range(lead_time, -0.5, 0.5, "mission.intercept.lead_time"),
+                                check_in_range(chase_attempts, 0, 1000, "mission.intercept.chase_attempts")});
         !r)
       return r;
     return Result::success();
@@ -102,6 +120,8 @@ class InterceptCatchStrategy final : public CatchStrategy {
     InterceptPlanner::reserve(probe_);
   }
   void reset() const {
+    chasing_ = false;
+    chase_attempts_ = 0;
     path_.reset();
     ig_.reset();
     feasible_check_.reset();
@@ -124,6 +144,13 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   void begin(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
+    chasing_ = chases();
+    if (chasing_) {
+      ++chase_attempts_;
+      plan = CatchPlan{};
+      chase_.begin(in, s, plan);
+      return;
+    }
     ig_.reset();
     begin_s_ = in.time_s;
     first_plan_s_ = NAN;
@@ -136,6 +163,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   Goal goal(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
+    if (chasing_) return chase_.goal(in, s, plan);
     const bool fresh = in.ball.valid && in.ball.age_s < s_.correction_fresh;
     if (fresh) {
       plan.last_ball = in.ball;
@@ -175,7 +203,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
 
   [[nodiscard]] PlanEnd finished(const GuidanceInput& in, const GuidanceSettings& s,
                                  const CatchPlan& plan) const override {
-    (void)s;
+    if (chasing_) return chase_.finished(in, s, plan);
     if (ig_.phase() == InterceptGuidance::Phase::Tracking)
       return in.time_s > ig_.plan().t_intercept + s_.pass_time ? PlanEnd::Completed : PlanEnd::Running;
     const bool no_plan = in.time_s - last_plan_s_ > s_.max_no_plan && in.time_s - plan.start_time_s > s_.max_no_plan;
@@ -183,6 +211,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   [[nodiscard]] bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const override {
+    if (chases()) return chase_.feasible(in, s);
     if (!path_.accepted()) return false;
     if (!in.ball.valid || !in.target.valid) return false;
     if (in.ball.position_sigma > s.catch_max_sigma || in.ball.age_s > 0.2) return false;
@@ -194,6 +223,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   [[nodiscard]] AttemptPlanStats plan_stats() const override {
+    if (chasing_) return chase_.plan_stats();
     AttemptPlanStats st;
     st.reported = true;
     st.plans = ig_.plans();
@@ -209,7 +239,7 @@ class InterceptCatchStrategy final : public CatchStrategy {
   bool debug(double t, Eigen::Vector3d& planned, Eigen::Vector3d& predicted_ball) const override {
     if (!path_.accepted()) return false;
     predicted_ball = path_.learner().predict_ball(t, s_.planner.tether, s_.planner.gravity);
-    if (ig_.phase() == InterceptGuidance::Phase::Tracking) {
+    if (!chasing_ && ig_.phase() == InterceptGuidance::Phase::Tracking) {
       Eigen::Vector3d v, a;
       ig_.plan().reference(t, planned, v, a);
     } else {
@@ -223,6 +253,11 @@ class InterceptCatchStrategy final : public CatchStrategy {
   [[nodiscard]] const InterceptGuidance& intercept_guidance() const { return ig_; }
   [[nodiscard]] const Eigen::Vector3d& correction() const { return correction_; }
   [[nodiscard]] const InterceptStrategySettings& settings() const { return s_; }
+  /// The current (or last) attempt is the chase's (begun before the figure eight was learned).
+  [[nodiscard]] bool chasing() const { return chasing_; }
+  /// An attempt begun now would be the chase's: the figure eight never learned yet, and chase
+  /// attempts left.
+  [[nodiscard]] bool chases() const { return path_.accepted_fits() == 0 && chase_attempts_ < s_.chase_attempts; }
 
  private:
   bool update(const GuidanceInput& in) const {
@@ -234,6 +269,9 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   InterceptStrategySettings s_;
+  ChaseStrategy chase_;         // attempts before the figure eight is learned (stateless)
+  mutable bool chasing_ = false;  // the current attempt is the chase's
+  mutable int chase_attempts_ = 0;  // begun in this trial
   mutable LearnedTargetPath path_;
   mutable InterceptGuidance ig_;
   mutable InterceptPlan probe_;

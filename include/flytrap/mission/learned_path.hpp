@@ -26,7 +26,8 @@
 namespace flytrap::mission {
 
 struct LearnedPathSettings {
-  /// the intercept's defaults (InterceptStrategySettings::learner says why)
+  /// the chase's turn-guard path (mission.chase_path); the intercept's adds five cold starts
+  /// (intercept_learner_settings(); InterceptStrategySettings::learner says why)
   est::PathLearnerSettings learner{.capacity = 1200, .min_points = 150};
   double sample_period = 0.1;    ///< target track samples fed to the learner [s]
   double fit_period = 0.5;       ///< refit period [s]
@@ -43,6 +44,14 @@ struct LearnedPathSettings {
     return Result::success();
   }
 };
+
+/// The intercept's learner (mission.intercept.learner): LearnedPathSettings' with five starting
+/// shapes until its first accepted fit (InterceptStrategySettings::learner says why).
+inline est::PathLearnerSettings intercept_learner_settings() {
+  est::PathLearnerSettings l = LearnedPathSettings{}.learner;
+  l.cold_starts = 5;
+  return l;
+}
 
 /// Rejected refits counted by the acceptance test they failed (est::FitTest; a fit that fails
 /// several tests counts in each); `other`: rejected before the tests (too few points, bad settings).

@@ -26,6 +26,7 @@ void visit_learner(IO& io, est::PathLearnerSettings& l) {
     io.field("speed_window_s", l.speed_window_s);
     io.field("gauss_newton_iterations", l.gauss_newton_iterations);
     io.field("warm_iterations", l.warm_iterations);
+    io.field("cold_starts", l.cold_starts);
     io.field("shape_tolerance", l.shape_tolerance);
     io.field("max_speed", l.max_speed);
     io.field("plane_floor", l.plane_floor);

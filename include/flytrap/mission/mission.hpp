@@ -229,8 +229,8 @@ struct AttemptRecord {
   /// estimate's horizontal acceleration [m/s^2]; the largest true target acceleration during it.
   double start_track_error = 0, start_rel_speed = 0, start_target_accel = 0, max_target_accel = 0;
   /// At the start, the chase's turn guard's peak horizontal target acceleration (turn_ahead())
-  /// over the attempt's planned length (plan duration + catch_pass_time); NaN: the intercept,
-  /// the guard off, or it could not tell [m/s^2]
+  /// over the attempt's planned length (plan duration + catch_pass_time); NaN: the guard off, or
+  /// it could not tell [m/s^2]
   double start_peak_accel_ahead = NAN;
   /// At the start, the forecast the turn guard compared with catch_turn_max_accel: the same
   /// peak over catch_turn_horizon; NaN as above [m/s^2]
@@ -250,6 +250,9 @@ struct AttemptRecord {
   /// (actions::record_lucky_catch), and this record stands for it, starting and ending at the
   /// catch.
   bool after_pass = false;
+  /// The paper's chase (ChaseStrategy): the chase strategy's attempts, and the intercept's before
+  /// its figure eight is learned (InterceptStrategySettings::chase_attempts).
+  bool chase = false;
   AttemptPlanStats plan_stats;     ///< what the strategy's planner did (intercept only)
 };
 
@@ -355,6 +358,7 @@ class MissionRunner {
       if (Result r = is.learner.validate(); !r) return r;
       intercept_ = std::make_unique<InterceptCatchStrategy>(is);
       chase_path_.reset();
+      turn_trend_ = TargetTurnTrend(ms.guidance.catch_turn_window);  // its chase attempts' turn guard
       guidance_ = std::make_unique<Guidance>(ms_.guidance, search_, *intercept_);
     } else {
       intercept_.reset();
@@ -721,6 +725,7 @@ class MissionRunner {
       GuidanceInput in = guidance_input(world_.time());
       guidance_->strategy().begin(in, guidance_->settings(), st_.plan);
       AttemptRecord a;
+      a.chase = !intercept_ || intercept_->chasing();
       a.start_s = world_.time();
       a.start_track_error = (st_.last_ref - world_.interceptor().position).norm();
       a.start_rel_speed = (in.velocity - in.target.velocity).norm();
@@ -749,6 +754,7 @@ class MissionRunner {
     a.start_s = a.end_s = world_.time();
     a.caught = true;
     a.after_pass = true;
+    a.chase = result_.attempt_log.empty() ? !intercept_ : result_.attempt_log.back().chase;  // the pass it follows
     a.min_ball_distance = ball_distance();
     if (world_.stats().capture_relative_speed >= 0) a.relative_speed = world_.stats().capture_relative_speed;
     result_.attempt_log.push_back(a);
@@ -876,12 +882,13 @@ class MissionRunner {
   }
 
   /// The chase's turn guard: the target's peak horizontal acceleration over [t, t + horizon], by
-  /// the learned figure eight once it is fitted, by the track's trend before; NaN: the
-  /// intercept, or neither can tell.
+  /// the learned figure eight once it is fitted, by the track's trend before; NaN: the guard is
+  /// off, the intercept never chases (chase_attempts 0), or neither can tell. (The intercept
+  /// chases only before its first accepted fit, so there the trend answers.)
   [[nodiscard]] double turn_ahead(double t, double horizon) const {
-    if (!chase_path_) return NAN;
-    return chase_path_->accepted() ? chase_path_->peak_accel_ahead(t, horizon)
-                                   : turn_trend_.peak_accel_ahead(t, horizon);
+    const LearnedTargetPath* path = learned_path();
+    if (path == nullptr || (intercept_ && intercept_->settings().chase_attempts == 0)) return NAN;
+    return path->accepted() ? path->peak_accel_ahead(t, horizon) : turn_trend_.peak_accel_ahead(t, horizon);
   }
 
   /// The turn guard's forecast at t (turn_ahead over catch_turn_horizon; NaN when the horizon is
@@ -917,6 +924,8 @@ class MissionRunner {
     if (chase_path_) {
       chase_path_->observe(t, in.target);
       turn_trend_.observe(t, in.target, ms_.chase_path.max_track_sigma);
+    } else if (intercept_ && intercept_->settings().chase_attempts > 0) {
+      turn_trend_.observe(t, in.target, intercept_->settings().max_track_sigma);
     }
     const State s = fsm_.state();
     if (s == State::SEARCH) in.target_prediction = target_prediction(t);
@@ -952,7 +961,7 @@ class MissionRunner {
     // LAND goes below min_altitude only over its spot. In transit the floor is min_altitude as in
     // flight: the reference shares one acceleration cap between its axes, a long horizontal turn
     // left nothing to brake a descent begun before LAND, and the vehicle went on down to the
-    // ground 30 m from the spot (chase, 8 m/s moderate, seed 303; docs/results.md, twenty-fifth
+    // ground 45 m from the spot (chase, 8 m/s moderate, seed 303; docs/results.md, twenty-fifth
     // session). land() puts the goal over the spot (within 1 m) when it descends.
     const bool over_spot = s == State::LAND && (g.position - in.position).head<2>().norm() < 1.0;
     g.box_min = Eigen::Vector3d(m, m, over_spot ? -1.0 : ms_.guidance.min_altitude);

@@ -165,6 +165,7 @@ void visit_mission_settings(IO& io, MissionSettings& m) {
     io.field("correction_fresh", i.correction_fresh);
     io.field("stiffness", i.stiffness);
     io.field("lead_time", i.lead_time);
+    io.field("chase_attempts", i.chase_attempts);
     visit_learner(io, i.learner);
     io.object("planner", [&] {
       auto& p = i.planner;
