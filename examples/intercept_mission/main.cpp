@@ -614,7 +614,8 @@ int main(int argc, char** argv) {
     if (!r.attempt_log.empty() && r.first_detection_s >= 0)
       first_attempt.push_back(r.attempt_log.front().start_s - r.first_detection_s);
     for (std::size_t k = 0; k + 1 < r.attempt_log.size(); ++k)
-      if (!r.attempt_log[k].caught) gap_after_miss.push_back(r.attempt_log[k + 1].start_s - r.attempt_log[k].end_s);
+      if (!r.attempt_log[k].caught && !r.attempt_log[k + 1].after_pass)  // a lucky catch is not a new attempt
+        gap_after_miss.push_back(r.attempt_log[k + 1].start_s - r.attempt_log[k].end_s);
     caught += r.caught;
     attempts += r.attempts;
     collisions += r.collisions;

@@ -232,6 +232,7 @@ TEST(TrackingOcp, FeedForwardProducesTheReferenceAcceleration) {
   std::mt19937 rng(15);
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   for (int trial = 0; trial < 20; ++trial) {
+    if (trial == 10) ocp.model.params.drag << 0.03, 0.02, 0.01;  // every axis's drag, z's too
     flytrap::nmpc::NodeReference r;
     r.a << 3 * U(rng), 3 * U(rng), 2 * U(rng);
     r.v << 8 * U(rng), 8 * U(rng), 2 * U(rng);
@@ -241,8 +242,9 @@ TEST(TrackingOcp, FeedForwardProducesTheReferenceAcceleration) {
     const Eigen::Vector3d ff = flytrap::nmpc::feed_forward_attitude(ocp.model.params, r.a, r.v, r.yaw, w);
     const Eigen::Vector3d acc =
         ocp.model.translational(r.v, ff(0), ff(1), r.yaw, ff(2), w.head<3>(), w(3), nullptr);
-    EXPECT_LT((acc - r.a).norm(), 1e-4) << trial;  // fixed point on the small drag term
+    EXPECT_LT((acc - r.a).norm(), 1e-8) << trial;  // fixed point on the small drag term, to its 1e-10 tolerance
   }
+  ocp.model.params.drag << 0.01, 0.01, 0.0;
   ocp.set_reference(0, flytrap::nmpc::NodeReference{});
   EXPECT_NEAR(ocp.stage_reference(0).tail<5>().norm(), 0.0, 1e-12);  // hover: zero attitude, 0 = T - g
   EXPECT_NEAR(ocp.reference_input(0)(2), ocp.model.params.gravity, 1e-12);

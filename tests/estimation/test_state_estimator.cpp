@@ -1,6 +1,7 @@
 // StateEstimator against a synthetic 60 s flight (tests/estimation/flight_sim.hpp).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <deque>
@@ -158,6 +159,61 @@ TEST(StateEstimator, StaticImuKeepsStateAndGrowsCovariance) {
   const Odometry o = ekf->odometry();
   EXPECT_NEAR(o.stamp.sec, 1.0, 1e-12);
   EXPECT_NEAR(o.acceleration.norm(), 0.0, 1e-9);
+}
+
+TEST(StateEstimator, CovariancePropagationIsPhiPPhiTransposePlusQ) {
+  // The prediction's covariance (computed by Phi's 3 x 3 blocks) against a dense Phi built from
+  // the header's formulas, on a correlated P: after 2 s of a flight with RTK, VIO and sonar.
+  StateEstimatorSettings s;
+  auto ekf = std::make_unique<StateEstimator>(s);
+  FlightSim sim(3);
+  const auto t0 = flight_truth(0.0);
+  ASSERT_TRUE(ekf->initialize(Stamp(0.0), t0.p, t0.v, t0.q).ok());
+  int k = 1;
+  for (; k <= 800; ++k) {
+    const double t = k * kDt;
+    ASSERT_TRUE(ekf->predict(sim.imu(t, kDt)).ok());
+    if (k % 40 == 0) ekf->update_rtk({Stamp(t), sim.rtk(t)});
+    if (k % 8 == 0) ekf->update_vio({Stamp(t), sim.vio_body(t)});
+    if (k % 20 == 0) ekf->update_sonar({Stamp(t), sim.sonar(t)});
+  }
+  const NavState x = ekf->state();
+  const Mat15 P = ekf->covariance();
+  ASSERT_GT((P.block<3, 3>(0, 6).norm()), 1e-6 * (P.block<3, 3>(0, 0).norm()));  // correlated
+  const ImuSample imu = sim.imu(k * kDt, kDt);
+  ASSERT_TRUE(ekf->predict(imu).ok());
+
+  const Vec3 w = imu.gyro - x.bg, f = imu.accel - x.ba;
+  const Mat3 R = (x.q * flytrap::quaternion_exp(Vec3(0.5 * kDt * w))).toRotationMatrix();
+  Mat3 Sf;
+  Sf << 0, -f.z(), f.y(), f.z(), 0, -f.x(), -f.y(), f.x(), 0;
+  Mat15 Phi = Mat15::Identity();
+  Phi.block<3, 3>(0, 3) = kDt * Mat3::Identity();
+  Phi.block<3, 3>(0, 6) = -0.5 * kDt * kDt * R * Sf;
+  Phi.block<3, 3>(0, 9) = -0.5 * kDt * kDt * R;
+  Phi.block<3, 3>(3, 6) = -kDt * R * Sf;
+  Phi.block<3, 3>(3, 9) = -kDt * R;
+  Phi.block<3, 3>(6, 6) = flytrap::quaternion_exp(Vec3(kDt * w)).toRotationMatrix().transpose();
+  Phi.block<3, 3>(6, 12) = -kDt * Mat3::Identity();
+  Mat15 expected = Phi * P * Phi.transpose();
+  const double qa = s.imu.accel_noise_density * s.imu.accel_noise_density;
+  const double qg = s.imu.gyro_noise_density * s.imu.gyro_noise_density;
+  for (int i = 0; i < 3; ++i) {
+    expected(i, i) += qa * kDt * kDt * kDt / 3.0;
+    expected(i, 3 + i) += qa * kDt * kDt / 2.0;
+    expected(3 + i, i) += qa * kDt * kDt / 2.0;
+    expected(3 + i, 3 + i) += qa * kDt;
+    expected(6 + i, 6 + i) += qg * kDt;
+    expected(9 + i, 9 + i) += s.imu.accel_bias_walk * s.imu.accel_bias_walk * kDt;
+    expected(12 + i, 12 + i) += s.imu.gyro_bias_walk * s.imu.gyro_bias_walk * kDt;
+  }
+  // entry by entry, relative to the entry's scale (sqrt(P_ii P_jj)); round-off is ~1e-16
+  const Mat15& got = ekf->covariance();
+  double worst = 0;
+  for (int i = 0; i < 15; ++i)
+    for (int j = 0; j < 15; ++j)
+      worst = std::max(worst, std::abs(got(i, j) - expected(i, j)) / std::sqrt(expected(i, i) * expected(j, j)));
+  EXPECT_LT(worst, 1e-12);
 }
 
 TEST(StateEstimator, PositionRmseUnder5cmWithRtk) {

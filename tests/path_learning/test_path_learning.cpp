@@ -313,16 +313,24 @@ TEST(PathLearner, BadInputAndNotReady) {
 TEST(PathLearner, AddAndFitAllocateNothing) {
   const Lemniscate c = truth_curve(5, 20, 30, 30);
   const Track tr = simulate(c, 8.0, 40.0, 15.0, 0.1, 0.0, 3);
-  auto learner = std::make_unique<PathLearner>();
-  size_t i = 0;
-  for (; i < tr.tau.size() / 2; ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
-  flytrap::test::AllocationGuard guard;
-  Eigen::internal::set_is_malloc_allowed(false);
-  for (; i < tr.tau.size(); ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
-  const auto& fit = learner->fit();
-  const auto pr = learner->predict_target(tr.tau.back() + 1.0);
-  Eigen::internal::set_is_malloc_allowed(true);
-  EXPECT_EQ(guard.allocations(), 0u);
-  EXPECT_TRUE(fit.accepted) << fit.message.c_str();
-  EXPECT_TRUE(pr.p.allFinite());
+  for (const int starts : {1, 5}) {  // one cold start, and the intercept's five
+    SCOPED_TRACE(starts);
+    PathLearnerSettings st;
+    st.cold_starts = starts;
+    auto learner = std::make_unique<PathLearner>(st);
+    size_t i = 0;
+    for (; i < tr.tau.size() / 2; ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
+    flytrap::test::AllocationGuard guard;
+    Eigen::internal::set_is_malloc_allowed(false);
+    for (; i < tr.tau.size() - 10; ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
+    const flytrap::est::PathFit cold = learner->fit();  // the first fit is cold, from every start
+    for (; i < tr.tau.size(); ++i) learner->add(Stamp(tr.tau[i]), tr.measured[i]);
+    const auto& fit = learner->fit();  // warm from the accepted one
+    const auto pr = learner->predict_target(tr.tau.back() + 1.0);
+    Eigen::internal::set_is_malloc_allowed(true);
+    EXPECT_EQ(guard.allocations(), 0u);
+    EXPECT_TRUE(cold.accepted) << cold.message.c_str();
+    EXPECT_TRUE(fit.accepted) << fit.message.c_str();
+    EXPECT_TRUE(pr.p.allFinite());
+  }
 }

@@ -46,28 +46,40 @@ struct NodeReference {
 /// Feed-forward attitude and thrust that produce the acceleration `a` at velocity `v` with heading
 /// `yaw` under parameters `w`: solves s T (z_B - R D R^T v) = a + g e3 - a_ext for (roll, pitch, T)
 /// by a fixed-point iteration on the (small) drag term (a contraction of rate ~|drag| |v|). Returns (roll, pitch, T).
+/// Works in the heading frame (Rz(yaw)^T), where the body axes follow from the thrust direction
+/// without trigonometry: z_B = (sin p cos r, -sin r, cos p cos r), x_B = (cos p, 0, -sin p),
+/// y_B = z_B x x_B. (It runs for every node of every solve: with sines, cosines and arctangents
+/// in the loop it was a seventh of a mission's run time.)
 inline Eigen::Vector3d feed_forward_attitude(const QuadrotorParams& q, const Eigen::Vector3d& a,
                                              const Eigen::Vector3d& v, double yaw,
                                              const Eigen::Vector4d& w) {
   const double s = w(3) > 1e-6 ? w(3) : 1e-6;
+  const double cy = std::cos(yaw), sy = std::sin(yaw);
+  const auto heading = [cy, sy](const Eigen::Vector3d& x) {  // Rz(yaw)^T x
+    return Eigen::Vector3d(cy * x.x() + sy * x.y(), -sy * x.x() + cy * x.y(), x.z());
+  };
   Eigen::Vector3d t = a - w.head<3>();
   t.z() += q.gravity;
-  Eigen::Vector3d drag_acc = Eigen::Vector3d::Zero();  // s T R D R^T v
-  double roll = 0.0, pitch = 0.0, T = t.norm() / s;
+  const double tol = 1e-10 * (1.0 + t.norm());
+  t = heading(t);
+  const Eigen::Vector3d vh = heading(v);
+  Eigen::Vector3d drag_acc = Eigen::Vector3d::Zero();  // s T R D R^T v, heading frame
+  Eigen::Vector3d tt = t;                               // = s T z_B, heading frame
   for (int it = 0; it < 30; ++it) {
-    const Eigen::Vector3d tt = t + drag_acc;  // = s T z_B
-    const double cy = std::cos(yaw), sy = std::sin(yaw);
-    const Eigen::Vector3d ty(cy * tt.x() + sy * tt.y(), -sy * tt.x() + cy * tt.y(), tt.z());  // Rz^T tt
-    pitch = std::atan2(ty.x(), ty.z());
-    roll = std::atan2(-ty.y(), std::sqrt(ty.x() * ty.x() + ty.z() * ty.z()));
-    T = tt.norm() / s;
-    const Eigen::Matrix3d R = rotation_from_euler(roll, pitch, yaw);
-    const Eigen::Vector3d next = s * T * (R * q.drag.cwiseProduct(R.transpose() * v));
+    tt = t + drag_acc;
+    const double rho = std::sqrt(tt.x() * tt.x() + tt.z() * tt.z()), n = tt.norm();
+    const double cp = rho > 0 ? tt.z() / rho : 1.0, sp = rho > 0 ? tt.x() / rho : 0.0;
+    const double cr = n > 0 ? rho / n : 1.0, sr = n > 0 ? -tt.y() / n : 0.0;
+    const Eigen::Vector3d xb(cp, 0.0, -sp), yb(sp * sr, cr, cp * sr), zb(sp * cr, -sr, cp * cr);
+    const Eigen::Vector3d next =
+        n * (q.drag.x() * xb.dot(vh) * xb + q.drag.y() * yb.dot(vh) * yb + q.drag.z() * zb.dot(vh) * zb);
     const double change = (next - drag_acc).norm();
     drag_acc = next;
-    if (change < 1e-10 * (1.0 + t.norm())) break;  // contraction ~ |drag| |v|: a few iterations
+    if (change < tol) break;  // contraction ~ |drag| |v|: a few iterations
   }
-  return {roll, pitch, T};
+  const double pitch = std::atan2(tt.x(), tt.z());
+  const double roll = std::atan2(-tt.y(), std::sqrt(tt.x() * tt.x() + tt.z() * tt.z()));
+  return {roll, pitch, tt.norm() / s};
 }
 
 /// Terminal weight: stabilizing solution of A^T P + P A - P B R^-1 B^T P + Q = 0 for the 6-state

@@ -406,6 +406,26 @@ class StateEstimator {
     while (!meas_.empty() && meas_.front().t < hist_.front().t) meas_.pop_front();
   }
 
+  // The error-state transition's non-identity blocks (see propagate).
+  struct TransitionBlocks {
+    Mat3 A, B, C, D, E;  // p.theta, p.ba, v.theta, v.ba, theta.theta
+    double dt;           // p.v = dt I, theta.bg = -dt I
+  };
+  // out = Phi X, by blocks of rows (out must not alias X).
+  template <typename Derived>
+  static void apply_transition(const TransitionBlocks& phi, const Eigen::MatrixBase<Derived>& X, Mat15& out) noexcept {
+    const auto rows = [&X](int i) { return X.template middleRows<3>(3 * i); };
+    out.middleRows<3>(0).noalias() = rows(0) + phi.dt * rows(1);
+    out.middleRows<3>(0).noalias() += phi.A.lazyProduct(rows(2));
+    out.middleRows<3>(0).noalias() += phi.B.lazyProduct(rows(3));
+    out.middleRows<3>(3).noalias() = rows(1);
+    out.middleRows<3>(3).noalias() += phi.C.lazyProduct(rows(2));
+    out.middleRows<3>(3).noalias() += phi.D.lazyProduct(rows(3));
+    out.middleRows<3>(6).noalias() = phi.E.lazyProduct(rows(2));
+    out.middleRows<3>(6).noalias() -= phi.dt * rows(4);
+    out.middleRows<6>(9) = X.template bottomRows<6>();
+  }
+
   void propagate(NavState& x, Mat15& P, const ImuSample& imu, double dt) const noexcept {
     const Vec3 w = imu.gyro - x.bg;
     const Vec3 f = imu.accel - x.ba;
@@ -416,19 +436,15 @@ class StateEstimator {
     x.v += a * dt;
     x.q = (x.q * dq).normalized();
 
-    Mat15 Phi = Mat15::Identity();
-    const Mat3 I = Mat3::Identity();
+    // P = Phi P Phi^T = Phi (Phi P)^T (P symmetric), each product by Phi's 3 x 3 blocks: rows
+    // (p, v, theta, b_a, b_g) = (I, dt I, A, B, 0; 0, I, C, D, 0; 0, 0, E, 0, -dt I; b_a; b_g).
+    // (A dense 15 x 15 product went through Eigen's blocked GEMM: a fifth of a mission's run time.)
     const Mat3 RSf = Rmid * skew(f);
-    Phi.block<3, 3>(0, 3) = I * dt;
-    Phi.block<3, 3>(0, 6) = -0.5 * dt * dt * RSf;
-    Phi.block<3, 3>(0, 9) = -0.5 * dt * dt * Rmid;
-    Phi.block<3, 3>(3, 6) = -dt * RSf;
-    Phi.block<3, 3>(3, 9) = -dt * Rmid;
-    Phi.block<3, 3>(6, 6) = dq.toRotationMatrix().transpose();
-    Phi.block<3, 3>(6, 12) = -I * dt;
+    const TransitionBlocks phi{-0.5 * dt * dt * RSf, -0.5 * dt * dt * Rmid, -dt * RSf, -dt * Rmid,
+                               dq.toRotationMatrix().transpose(), dt};
     Mat15 tmp;
-    tmp.noalias() = Phi * P;
-    P.noalias() = tmp * Phi.transpose();
+    apply_transition(phi, P, tmp);
+    apply_transition(phi, tmp.transpose(), P);
     const double qa = s_.imu.accel_noise_density * s_.imu.accel_noise_density;
     const double qg = s_.imu.gyro_noise_density * s_.imu.gyro_noise_density;
     const double qba = s_.imu.accel_bias_walk * s_.imu.accel_bias_walk;

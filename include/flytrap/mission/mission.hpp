@@ -229,8 +229,8 @@ struct AttemptRecord {
   /// estimate's horizontal acceleration [m/s^2]; the largest true target acceleration during it.
   double start_track_error = 0, start_rel_speed = 0, start_target_accel = 0, max_target_accel = 0;
   /// At the start, the chase's turn guard's peak horizontal target acceleration (turn_ahead())
-  /// over the attempt's planned length (plan duration + catch_pass_time); NaN: the guard off, or
-  /// it could not tell [m/s^2]
+  /// over the attempt's planned length (plan duration + catch_pass_time); NaN: the guard off, it
+  /// could not tell, or the attempt is the intercept's own (not a chase) [m/s^2]
   double start_peak_accel_ahead = NAN;
   /// At the start, the forecast the turn guard compared with catch_turn_max_accel: the same
   /// peak over catch_turn_horizon; NaN as above [m/s^2]
@@ -730,8 +730,10 @@ class MissionRunner {
       a.start_track_error = (st_.last_ref - world_.interceptor().position).norm();
       a.start_rel_speed = (in.velocity - in.target.velocity).norm();
       a.start_target_accel = in.target.acceleration.head<2>().norm();
-      a.start_peak_accel_ahead = turn_ahead(world_.time(), st_.plan.duration + guidance_->settings().catch_pass_time);
-      a.start_turn_forecast = turn_forecast(world_.time());
+      if (a.chase) {  // the turn guard is the chase's: NaN for the intercept's own attempts
+        a.start_peak_accel_ahead = turn_ahead(world_.time(), st_.plan.duration + guidance_->settings().catch_pass_time);
+        a.start_turn_forecast = turn_forecast(world_.time());
+      }
       const Eigen::Vector3d ve = ball_velocity_error(world_.time());
       a.vel_start_along = ve.x();
       a.vel_start_cross = ve.y();
