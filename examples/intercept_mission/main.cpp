@@ -277,6 +277,7 @@ nlohmann::json trial_json(const TrialResult& r) {
                    {"end_reason", attempt_end(a)}});
     if (const mission::AttemptPlanStats& ps = a.plan_stats; ps.reported) {
       const auto& rj = ps.last_rejections;
+      const auto& rr = ps.replan_rejections;
       att.back()["planner"] = {
           {"plans", ps.plans},
           {"aborts", ps.aborts},
@@ -285,7 +286,10 @@ nlohmann::json trial_json(const TrialResult& r) {
           {"plan_failures", ps.plan_failures},
           {"first_plan_s", std::isfinite(ps.first_plan_s) ? nlohmann::json(ps.first_plan_s) : nlohmann::json(nullptr)},
           {"last_failure_rejections",
-           {{"arena", rj[0]}, {"solve", rj[1]}, {"limits", rj[2]}, {"clearance", rj[3]}, {"below", rj[4]}}}};
+           {{"arena", rj[0]}, {"solve", rj[1]}, {"limits", rj[2]}, {"clearance", rj[3]}, {"below", rj[4]}}},
+          {"replan_failure_rejections",
+           {{"arena", rr[0]}, {"solve", rr[1]}, {"limits", rr[2]}, {"clearance", rr[3]}, {"below", rr[4]},
+            {"other", rr[5]}}}};
     }
   }
   j["attempt_log"] = att;

@@ -213,6 +213,39 @@ TEST(InterceptGuidance, ReplansEveryReplanPeriodOnTheMissionsTicks) {
   EXPECT_EQ(static_cast<int>(starts.size()), 1 + static_cast<int>((now - starts.front()) / 0.5 + 1e-6));
 }
 
+TEST(InterceptGuidance, CountsWhyCommittedReplansFailed) {
+  // The mission's attempt log sums, over an attempt's failed re-plans of its committed intercept
+  // time, why each failed (replan_failure_rejections): one reason per failed re-plan, as
+  // plan_at() tries one candidate. Here a state flying away at 20 m/s fails on the limits, and a
+  // re-plan 1.1 s before the intercept (inside pre_time + 0.2 s) is "too close" (the others).
+  Scene scene(8.0);
+  InterceptGuidance guidance(InterceptSettings{}, flytrap::mission::InterceptGuidanceSettings{.keep_plan_on_replan_failure = true});
+  double now = scene.track.tau[scene.cursor - 1];
+  const Eigen::Vector3d p0(50, 5, 4), z = Eigen::Vector3d::Zero();
+  ASSERT_TRUE(guidance.update(*scene.learner, now, p0, z, z)) << guidance.last_abort();
+  const double t_intercept = guidance.plan().t_intercept;
+  ASSERT_GT(t_intercept - now, 2.0) << "the test needs a re-plan before the commitment";
+  Eigen::Vector3d p, v, a;
+  now += 0.5;
+  guidance.plan().reference(now, p, v, a);
+  const Eigen::Vector3d away = -20.0 * (guidance.plan().goal - p).normalized();
+  EXPECT_TRUE(guidance.update(*scene.learner, now, p, away, z)) << "the plan is kept";
+  EXPECT_EQ(guidance.replans_failed(), 1) << guidance.last_replan_failure().c_str();
+  EXPECT_EQ(guidance.replan_rejections()[2], 1) << guidance.last_replan_failure().c_str();
+  EXPECT_DOUBLE_EQ(guidance.plan().t_intercept, t_intercept);
+
+  now = t_intercept - 1.1;
+  guidance.plan().reference(now, p, v, a);
+  EXPECT_TRUE(guidance.update(*scene.learner, now, p, v, a));
+  EXPECT_EQ(guidance.replans_failed(), 2);
+  EXPECT_EQ(guidance.replan_rejections()[5], 1) << guidance.last_replan_failure().c_str();
+  int sum = 0;
+  for (int n : guidance.replan_rejections()) sum += n;
+  EXPECT_EQ(sum, guidance.replans_failed());
+  guidance.reset();
+  EXPECT_EQ(guidance.replan_rejections()[2] + guidance.replan_rejections()[5], 0);
+}
+
 TEST(InterceptGuidance, AbortsWhenTheFitIsLostAndRetriesLater) {
   Scene scene(8.0);
   InterceptGuidance guidance;
@@ -275,10 +308,10 @@ TEST(InterceptCatchStrategy, RisesOnThroughTheBallAfterTheInterceptThenDrops) {
   EXPECT_LT((g.velocity - vb).norm(), 1e-9);
 }
 
-TEST(InterceptCatchStrategy, ChasesUntilTheFigureEightIsLearned) {
+TEST(InterceptCatchStrategy, AttemptsOnlyOnceTheFigureEightIsLearned) {
   // Before its first accepted fit the intercept cannot plan (the learner needs ~15 s of track and
-  // most of a lap); meanwhile up to chase_attempts (1) attempts are the paper's chase: the chase's
-  // guard, plan and end, exactly. Once the fit is accepted, attempts are intercepts.
+  // most of a lap), so its guard says no even where the chase would attempt; once the fit is
+  // accepted, an attempt is an intercept with a plan.
   Scene scene(8.0, 0.0);
   const flytrap::mission::GuidanceSettings gs;
   const flytrap::mission::ChaseStrategy chase;
@@ -297,37 +330,13 @@ TEST(InterceptCatchStrategy, ChasesUntilTheFigureEightIsLearned) {
   in.velocity = in.target.velocity;
   ASSERT_TRUE(chase.feasible(in, gs)) << "the premise: the chase would attempt now";
 
-  EXPECT_FALSE(InterceptCatchStrategy().feasible(in, gs)) << "by default no attempt without a learned path";
-
-  InterceptStrategySettings one;
-  one.chase_attempts = 1;
-  one.planner = InterceptSettings{};  // intercepts up to 14 s ahead, as above
-  const InterceptCatchStrategy strategy(one);
+  InterceptStrategySettings settings;
+  settings.planner = InterceptSettings{};  // intercepts up to 14 s ahead, as above
+  const InterceptCatchStrategy strategy(settings);
   ASSERT_FALSE(strategy.learner().last_fit().accepted);
-  EXPECT_TRUE(strategy.chases());
-  EXPECT_TRUE(strategy.feasible(in, gs));
-  flytrap::mission::GuidanceInput far = in;
-  far.position.x() += 5.0;  // off the follow pose: the chase's guard says no, and so does the strategy
-  EXPECT_FALSE(chase.feasible(far, gs));
-  EXPECT_FALSE(strategy.feasible(far, gs));
-  flytrap::mission::CatchPlan plan, chase_plan;
-  strategy.begin(in, gs, plan);
-  chase.begin(in, gs, chase_plan);
-  EXPECT_TRUE(strategy.chasing());
-  EXPECT_FALSE(strategy.plan_stats().reported);  // the chase keeps no planner statistics
-  EXPECT_FALSE(strategy.chases()) << "one chase attempt: the next waits for the figure eight";
-  EXPECT_FALSE(strategy.feasible(in, gs));
-  for (double dt : {0.0, 0.3, 0.6}) {
-    flytrap::mission::GuidanceInput later = in;
-    later.time_s += dt;
-    EXPECT_LT((strategy.goal(later, gs, plan).position - chase.goal(later, gs, chase_plan).position).norm(), 1e-12);
-    EXPECT_EQ(strategy.finished(later, gs, plan), chase.finished(later, gs, chase_plan));
-  }
-  flytrap::mission::GuidanceInput after = in;
-  after.time_s += chase_plan.duration + gs.catch_pass_time + 0.05;
-  EXPECT_EQ(strategy.finished(after, gs, plan), flytrap::mission::PlanEnd::Completed);
+  EXPECT_FALSE(strategy.feasible(in, gs)) << "no attempt without a learned path";
 
-  // learn the figure eight: the next attempt is an intercept
+  // learn the figure eight: the guard finds an intercept and the attempt plans it
   flytrap::mission::GuidanceInput obs = in;
   for (size_t k = 0; k < scene.track.tau.size() && scene.track.tau[k] <= 40.0; ++k) {
     obs.time_s = scene.track.tau[k];
@@ -335,13 +344,16 @@ TEST(InterceptCatchStrategy, ChasesUntilTheFigureEightIsLearned) {
     strategy.observe(obs);
   }
   ASSERT_TRUE(strategy.learner().last_fit().accepted);
-  EXPECT_FALSE(strategy.chases());
   obs.position = Eigen::Vector3d(50, 5, 4);
   obs.velocity.setZero();
+  obs.ball = obs.target;
+  obs.ball.position.z() -= 1.45;
+  EXPECT_TRUE(strategy.feasible(obs, gs));
+  flytrap::mission::CatchPlan plan;
   strategy.begin(obs, gs, plan);
-  EXPECT_FALSE(strategy.chasing());
   EXPECT_EQ(strategy.intercept_guidance().phase(), InterceptGuidance::Phase::Tracking);
   EXPECT_TRUE(strategy.plan_stats().reported);
+  EXPECT_EQ(strategy.finished(obs, gs, plan), flytrap::mission::PlanEnd::Running);
 }
 
 TEST(InterceptPlanner, PlanAllocatesNothing) {
@@ -411,8 +423,8 @@ TEST(InterceptCatchStrategy, BadSettingsAreNamed) {
   st.lead_time = NAN;
   named(st, "lead_time");
   st = {};
-  st.correction_tau = -1.0;
-  named(st, "correction_tau");
+  st.correction_fresh = -1.0;
+  named(st, "correction_fresh");
   st = {};
   st.sample_period = INFINITY;
   named(st, "sample_period");

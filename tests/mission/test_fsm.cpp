@@ -176,6 +176,23 @@ TEST(Fsm, DeliverThenBalloonsWhenBothTasks) {
   EXPECT_EQ(w.fire(Event::DELIVERED), State::SEARCH_BALLOONS);
 }
 
+TEST(Fsm, ACatchAfterTheTrackIsLostStillDelivers) {
+  // After a missed pass the FSM can be in FOLLOW_LONG_RANGE or SEARCH when the swinging ball
+  // enters the cage (seed 48, 6 m/s, moderate wind: caught in SEARCH 0.4 s after the pass; the
+  // event was ignored and the vehicle hunted a ball it held until the time was up).
+  for (const bool long_range : {false, true}) {
+    Walk w;
+    w.fire(Event::START_MISSION);
+    w.fire(Event::TAKE_OFF_DONE);
+    if (long_range) ASSERT_EQ(w.fire(Event::LONG_RANGE_UAV_DETECTED), State::FOLLOW_LONG_RANGE);
+    w.ctx.time_s = 47.1;
+    EXPECT_EQ(w.fire(Event::SUCCESSFUL_CATCH), State::DELIVER) << long_range;
+    EXPECT_TRUE(w.ctx.ball_caught);
+    EXPECT_DOUBLE_EQ(w.ctx.catch_time_s, 47.1);
+    EXPECT_EQ(w.ctx.attempts, 1);  // counted as an attempt, as a catch in FOLLOW_SHORT_RANGE
+  }
+}
+
 TEST(Fsm, EveryRowIsReachableAndEveryStateHasAProfile) {
   // each row's source state is the target of some row (or the initial state)
   for (const Transition& t : kDefaultTransitions) {

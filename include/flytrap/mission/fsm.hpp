@@ -96,7 +96,7 @@ inline void record_pop(FsmContext& c) {
 }  // namespace actions
 
 /// The default Challenge 1 mission (see docs/mission.md for the diagram).
-inline constexpr std::array<Transition, 37> kDefaultTransitions{{
+inline constexpr std::array<Transition, 39> kDefaultTransitions{{
     {State::START_STATE, Event::START_MISSION, nullptr, nullptr, State::TAKE_OFF},
     {State::TAKE_OFF, Event::TAKE_OFF_DONE, guards::wants_ball, nullptr, State::SEARCH},
     {State::TAKE_OFF, Event::TAKE_OFF_DONE, guards::balloons_only, nullptr, State::SEARCH_BALLOONS},
@@ -113,6 +113,11 @@ inline constexpr std::array<Transition, 37> kDefaultTransitions{{
     {State::CATCH_BALL, Event::SUCCESSFUL_CATCH, nullptr, actions::record_catch, State::DELIVER},
     {State::FOLLOW_SHORT_RANGE, Event::SUCCESSFUL_CATCH, nullptr, actions::record_lucky_catch,
      State::DELIVER},
+    // the ball can still swing into the cage after a missed pass has lost the track: the laser
+    // sees it in whatever state the FSM has reached by then
+    {State::FOLLOW_LONG_RANGE, Event::SUCCESSFUL_CATCH, nullptr, actions::record_lucky_catch,
+     State::DELIVER},
+    {State::SEARCH, Event::SUCCESSFUL_CATCH, nullptr, actions::record_lucky_catch, State::DELIVER},
     {State::CATCH_BALL, Event::CATCH_MISSED, nullptr, actions::record_miss,
      State::FOLLOW_SHORT_RANGE},
     // ball task time up: balloons if pending, else land

@@ -463,6 +463,9 @@ struct AttemptPlanStats {
   /// The last failed planning call's rejected candidates: outside the arena, polynomial solve,
   /// speed/acceleration limits, too close to the target's body, not under the ball.
   std::array<int, 5> last_rejections{};
+  /// Why the failed re-plans failed, summed over them: the same five reasons, then the others
+  /// (intercept time too close, bad input).
+  std::array<int, 6> replan_rejections{};
 };
 
 /// A catch strategy: begins a plan when CATCH_BALL is entered, gives the goal every tick, and

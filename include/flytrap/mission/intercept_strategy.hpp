@@ -18,10 +18,12 @@
 //    for `rise_through` (as long as it rose into the cage), then drops away.
 //  - finished(): Completed once the intercept time has passed by `pass_time`, NoPlan after
 //    `max_no_plan` without a plan.
-//  - Until the figure eight is first learned (no accepted fit yet), up to `chase_attempts`
-//    attempts are the paper's chase (ChaseStrategy, its guard and its plan): the learner needs
-//    ~15 s of track and most of a lap before its first accepted fit, and the chase can attempt
-//    in that time. An attempt keeps the kind it began with.
+//  - Until the figure eight is first learned (no accepted fit yet) it does not attempt: the
+//    learner needs ~15 s of track and most of a lap. Chase attempts in that time were measured
+//    and dropped: the chase's attempt came 11 s earlier (first attempt a median 22.8 s after the
+//    first detection, not 34.1 s) but caught a quarter of the time, and its pass lost the track
+//    the learner needed: 300 trials at 8 m/s light, 150 s, caught 271 / 262 / 245 with 0 / 1 / 2
+//    chase attempts, one collision with each of 1 and 2 (docs/results.md, twenty-sixth session).
 //
 // The strategy is owned by the runner and holds state (the learner, the guidance): the
 // CatchStrategy interface is const, so that state is `mutable` here (one strategy object per
@@ -66,8 +68,11 @@ struct InterceptStrategySettings {
   /// it drops away [s]
   double rise_through = 0.3;
   double max_no_plan = 1.5;         ///< ... or after this long without a plan [s]
-  double correction_tau = 0.3;      ///< low-pass time constant of the measured-minus-predicted ball [s]
-  double correction_max = 1.5;      ///< larger corrections are clamped [m]
+  /// the terminal correction is the latest fresh measured ball minus the learned prediction,
+  /// unfiltered: a 0.3 s low-pass (the earlier default) lagged the figure eight's turns; 8 m/s
+  /// light, 150 s, seeds 301-600 caught 276 / 281 / 285 at 0.3 / 0.1 / 0 s (docs/results.md,
+  /// twenty-eighth session); larger corrections are clamped [m]
+  double correction_max = 1.5;
   double correction_fresh = 0.25;   ///< a ball estimate older than this does not update it [s]
   double stiffness = 3.0;           ///< reference filter natural frequency while intercepting [rad/s]
   /// the plan is flown this far ahead in time: misses at 8 m/s had the ball 0.2-0.9 m AHEAD of
@@ -76,13 +81,6 @@ struct InterceptStrategySettings {
   /// 300 trials at 8 m/s light caught 121 / 162 / 150 / 114 / 69 at 0 / 0.03 / 0.06 / 0.09 /
   /// 0.12 s, and 151 against 0.06's 123 at 0.035 on the held-out seeds 301-600 [s]
   double lead_time = 0.035;
-  /// Before the first accepted fit, attempt as the chase does this many times at most instead of
-  /// waiting (0: no attempt before the figure eight is learned). Measured, and off: the chase's
-  /// attempt came 11 s earlier (first attempt a median 22.8 s after the first detection, not
-  /// 34.1 s) but caught a quarter of the time, and its pass lost the track the learner needed:
-  /// 300 trials at 8 m/s light, 150 s, caught 271 / 262 / 245 with 0 / 1 / 2 chase attempts,
-  /// one collision with each of 1 and 2 (docs/results.md, twenty-sixth session).
-  int chase_attempts = 0;
 
   /// Its own fields (the planner's and learner's settings have their own validate(), called
   /// once the scenario's geometry is filled in): positive periods and time constants, and the
@@ -95,12 +93,10 @@ struct InterceptStrategySettings {
                                 check_in_range(pass_time, 1e-3, 2.0, "mission.intercept.pass_time"),
                                 check_in_range(rise_through, 0.0, pass_time, "mission.intercept.rise_through"),
                                 check_positive(max_no_plan, "mission.intercept.max_no_plan"),
-                                check_positive(correction_tau, "mission.intercept.correction_tau"),
                                 check_non_negative(correction_max, "mission.intercept.correction_max"),
                                 check_positive(correction_fresh, "mission.intercept.correction_fresh"),
                                 check_positive(stiffness, "mission.intercept.stiffness"),
-                                check_in_range(lead_time, -0.5, 0.5, "mission.intercept.lead_time"),
-                                check_in_range(chase_attempts, 0, 1000, "mission.intercept.chase_attempts")});
+                                check_in_range(lead_time, -0.5, 0.5, "mission.intercept.lead_time")});
         !r)
       return r;
     return Result::success();
@@ -120,8 +116,6 @@ class InterceptCatchStrategy final : public CatchStrategy {
     InterceptPlanner::reserve(probe_);
   }
   void reset() const {
-    chasing_ = false;
-    chase_attempts_ = 0;
     path_.reset();
     ig_.reset();
     feasible_check_.reset();
@@ -138,19 +132,11 @@ class InterceptCatchStrategy final : public CatchStrategy {
     if (path_.accepted() && in.ball.valid && in.ball.age_s < s_.correction_fresh) {
       Eigen::Vector3d d = in.ball.position - path_.learner().predict_ball(t, s_.planner.tether, s_.planner.gravity);
       if (d.norm() > s_.correction_max) d *= s_.correction_max / d.norm();
-      const double k = std::clamp(0.05 / s_.correction_tau, 0.0, 1.0);  // observe() runs at 20 Hz
-      correction_ += k * (d - correction_);
+      correction_ = d;
     }
   }
 
   void begin(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
-    chasing_ = chases();
-    if (chasing_) {
-      ++chase_attempts_;
-      plan = CatchPlan{};
-      chase_.begin(in, s, plan);
-      return;
-    }
     ig_.reset();
     begin_s_ = in.time_s;
     first_plan_s_ = NAN;
@@ -163,7 +149,6 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   Goal goal(const GuidanceInput& in, const GuidanceSettings& s, CatchPlan& plan) const override {
-    if (chasing_) return chase_.goal(in, s, plan);
     const bool fresh = in.ball.valid && in.ball.age_s < s_.correction_fresh;
     if (fresh) {
       plan.last_ball = in.ball;
@@ -201,9 +186,8 @@ class InterceptCatchStrategy final : public CatchStrategy {
     return g;
   }
 
-  [[nodiscard]] PlanEnd finished(const GuidanceInput& in, const GuidanceSettings& s,
+  [[nodiscard]] PlanEnd finished(const GuidanceInput& in, const GuidanceSettings& /*s*/,
                                  const CatchPlan& plan) const override {
-    if (chasing_) return chase_.finished(in, s, plan);
     if (ig_.phase() == InterceptGuidance::Phase::Tracking)
       return in.time_s > ig_.plan().t_intercept + s_.pass_time ? PlanEnd::Completed : PlanEnd::Running;
     const bool no_plan = in.time_s - last_plan_s_ > s_.max_no_plan && in.time_s - plan.start_time_s > s_.max_no_plan;
@@ -211,7 +195,6 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   [[nodiscard]] bool feasible(const GuidanceInput& in, const GuidanceSettings& s) const override {
-    if (chases()) return chase_.feasible(in, s);
     if (!path_.accepted()) return false;
     if (!in.ball.valid || !in.target.valid) return false;
     if (in.ball.position_sigma > s.catch_max_sigma || in.ball.age_s > 0.2) return false;
@@ -223,7 +206,6 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   [[nodiscard]] AttemptPlanStats plan_stats() const override {
-    if (chasing_) return chase_.plan_stats();
     AttemptPlanStats st;
     st.reported = true;
     st.plans = ig_.plans();
@@ -233,13 +215,14 @@ class InterceptCatchStrategy final : public CatchStrategy {
     st.first_plan_s = first_plan_s_ - begin_s_;
     st.last_abort = ig_.last_abort();
     st.last_rejections = ig_.last_rejections();
+    st.replan_rejections = ig_.replan_rejections();
     return st;
   }
 
   bool debug(double t, Eigen::Vector3d& planned, Eigen::Vector3d& predicted_ball) const override {
     if (!path_.accepted()) return false;
     predicted_ball = path_.learner().predict_ball(t, s_.planner.tether, s_.planner.gravity);
-    if (!chasing_ && ig_.phase() == InterceptGuidance::Phase::Tracking) {
+    if (ig_.phase() == InterceptGuidance::Phase::Tracking) {
       Eigen::Vector3d v, a;
       ig_.plan().reference(t, planned, v, a);
     } else {
@@ -253,11 +236,6 @@ class InterceptCatchStrategy final : public CatchStrategy {
   [[nodiscard]] const InterceptGuidance& intercept_guidance() const { return ig_; }
   [[nodiscard]] const Eigen::Vector3d& correction() const { return correction_; }
   [[nodiscard]] const InterceptStrategySettings& settings() const { return s_; }
-  /// The current (or last) attempt is the chase's (begun before the figure eight was learned).
-  [[nodiscard]] bool chasing() const { return chasing_; }
-  /// An attempt begun now would be the chase's: the figure eight never learned yet, and chase
-  /// attempts left.
-  [[nodiscard]] bool chases() const { return path_.accepted_fits() == 0 && chase_attempts_ < s_.chase_attempts; }
 
  private:
   bool update(const GuidanceInput& in) const {
@@ -269,9 +247,6 @@ class InterceptCatchStrategy final : public CatchStrategy {
   }
 
   InterceptStrategySettings s_;
-  ChaseStrategy chase_;         // attempts before the figure eight is learned (stateless)
-  mutable bool chasing_ = false;  // the current attempt is the chase's
-  mutable int chase_attempts_ = 0;  // begun in this trial
   mutable LearnedTargetPath path_;
   mutable InterceptGuidance ig_;
   mutable InterceptPlan probe_;

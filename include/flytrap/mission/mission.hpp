@@ -250,8 +250,7 @@ struct AttemptRecord {
   /// (actions::record_lucky_catch), and this record stands for it, starting and ending at the
   /// catch.
   bool after_pass = false;
-  /// The paper's chase (ChaseStrategy): the chase strategy's attempts, and the intercept's before
-  /// its figure eight is learned (InterceptStrategySettings::chase_attempts).
+  /// The paper's chase (ChaseStrategy, `--strategy chase`); else the intercept's.
   bool chase = false;
   AttemptPlanStats plan_stats;     ///< what the strategy's planner did (intercept only)
 };
@@ -358,7 +357,6 @@ class MissionRunner {
       if (Result r = is.learner.validate(); !r) return r;
       intercept_ = std::make_unique<InterceptCatchStrategy>(is);
       chase_path_.reset();
-      turn_trend_ = TargetTurnTrend(ms.guidance.catch_turn_window);  // its chase attempts' turn guard
       guidance_ = std::make_unique<Guidance>(ms_.guidance, search_, *intercept_);
     } else {
       intercept_.reset();
@@ -703,7 +701,7 @@ class MissionRunner {
     const bool fired = fsm_.dispatch(e, ctx_);
     if (fired && fsm_.state() != before) {
       if (before == State::CATCH_BALL) close_attempt(e == Event::SUCCESSFUL_CATCH);
-      if (before == State::FOLLOW_SHORT_RANGE && e == Event::SUCCESSFUL_CATCH) record_catch_after_pass();
+      if (e == Event::SUCCESSFUL_CATCH && before != State::CATCH_BALL) record_catch_after_pass();
       on_state_entry();
     } else if (fired && e == Event::SUCCESSFUL_CATCH) {
       close_attempt(true);
@@ -725,7 +723,7 @@ class MissionRunner {
       GuidanceInput in = guidance_input(world_.time());
       guidance_->strategy().begin(in, guidance_->settings(), st_.plan);
       AttemptRecord a;
-      a.chase = !intercept_ || intercept_->chasing();
+      a.chase = !intercept_;
       a.start_s = world_.time();
       a.start_track_error = (st_.last_ref - world_.interceptor().position).norm();
       a.start_rel_speed = (in.velocity - in.target.velocity).norm();
@@ -885,12 +883,10 @@ class MissionRunner {
 
   /// The chase's turn guard: the target's peak horizontal acceleration over [t, t + horizon], by
   /// the learned figure eight once it is fitted, by the track's trend before; NaN: the guard is
-  /// off, the intercept never chases (chase_attempts 0), or neither can tell. (The intercept
-  /// chases only before its first accepted fit, so there the trend answers.)
+  /// off (or the strategy is the intercept, which has no turn guard), or neither can tell.
   [[nodiscard]] double turn_ahead(double t, double horizon) const {
-    const LearnedTargetPath* path = learned_path();
-    if (path == nullptr || (intercept_ && intercept_->settings().chase_attempts == 0)) return NAN;
-    return path->accepted() ? path->peak_accel_ahead(t, horizon) : turn_trend_.peak_accel_ahead(t, horizon);
+    if (!chase_path_) return NAN;
+    return chase_path_->accepted() ? chase_path_->peak_accel_ahead(t, horizon) : turn_trend_.peak_accel_ahead(t, horizon);
   }
 
   /// The turn guard's forecast at t (turn_ahead over catch_turn_horizon; NaN when the horizon is
@@ -926,8 +922,6 @@ class MissionRunner {
     if (chase_path_) {
       chase_path_->observe(t, in.target);
       turn_trend_.observe(t, in.target, ms_.chase_path.max_track_sigma);
-    } else if (intercept_ && intercept_->settings().chase_attempts > 0) {
-      turn_trend_.observe(t, in.target, intercept_->settings().max_track_sigma);
     }
     const State s = fsm_.state();
     if (s == State::SEARCH) in.target_prediction = target_prediction(t);

@@ -66,7 +66,13 @@ struct InterceptSettings {
   double v_max = 14.0;           ///< m/s
   double a_max = 6.0;            ///< m/s^2 horizontal+vertical (tilt ~35 deg with margin)
   double limit_margin = 0.85;    ///< a new intercept must stay inside this fraction of the limits
-  double commit_limit_margin = 1.0;  ///< a committed one is kept while inside this (hysteresis)
+  /// A committed one is re-planned (from the vehicle's state) only while inside this; a re-plan
+  /// that needs more keeps the old plan (the mission's keep_plan_on_replan_failure). 0.9, not
+  /// 1.0: the re-plans near the limits were ones the vehicle tracked badly (8 m/s light,
+  /// seeds 301-600, 150 s: 285 / 290 / 286 caught, 41.2 / 44.8 / 42.3 % per attempt at 1.0 /
+  /// 0.9 / 0.85; 15 minutes, seeds 1-300: 41.4 -> 44.5 % at 0.9; with the limits raised 18 %
+  /// 27 %: docs/results.md, twenty-eighth session)
+  double commit_limit_margin = 0.9;
   double min_clearance = 0.6;    ///< from the target's predicted body (m), before the capture rise
   double target_radius = 0.45;   ///< target body radius (m)
   double target_half_height = 0.25;
@@ -196,6 +202,10 @@ class InterceptPlanner {
   }
 
   static void reserve(InterceptPlan& p) { p.trajectory.reserve(kMaxSegments); }
+
+  /// The last plan()/plan_at() call's rejected candidates: arena, solve, limits, clearance, not
+  /// from below (as InterceptPlan's rejected_*).
+  [[nodiscard]] const std::array<int, 5>& last_reasons() const { return reasons_; }
 
  private:
   static chomp::PaperPlannerSettings chomp_settings(const InterceptSettings& s) {
@@ -444,6 +454,10 @@ class InterceptGuidance {
       }
       ++replans_failed_;
       last_replan_failure_ = scratch_.message;
+      const auto& why = planner_.last_reasons();
+      const bool rejected = std::any_of(why.begin(), why.end(), [](int n) { return n > 0; });
+      for (std::size_t i = 0; i < why.size(); ++i) replan_rejections_[i] += why[i];
+      if (!rejected) ++replan_rejections_[5];  // too close to the intercept time, or bad input
       if (guidance_.keep_plan_on_replan_failure) return true;
     }
     if (planner_.plan(learner, now, p, v, a, scratch_)) {
@@ -470,6 +484,7 @@ class InterceptGuidance {
     plans_ = aborts_ = replans_failed_ = plan_failures_ = 0;
     last_abort_ = "";
     last_rejections_ = {};
+    replan_rejections_ = {};
   }
 
   [[nodiscard]] Phase phase() const { return phase_; }
@@ -483,6 +498,9 @@ class InterceptGuidance {
   [[nodiscard]] int plan_failures() const { return plan_failures_; }
   [[nodiscard]] const std::array<int, 5>& last_rejections() const { return last_rejections_; }
   [[nodiscard]] const Message& last_replan_failure() const { return last_replan_failure_; }
+  /// Why the failed re-plans (replans_failed()) failed, summed: arena, solve, limits, clearance,
+  /// not from below, and [5] the others (intercept time too close, bad input).
+  [[nodiscard]] const std::array<int, 6>& replan_rejections() const { return replan_rejections_; }
   [[nodiscard]] InterceptPlanner& planner() { return planner_; }
 
  private:
@@ -495,6 +513,7 @@ class InterceptGuidance {
   int plans_ = 0, aborts_ = 0, replans_failed_ = 0, plan_failures_ = 0;
   const char* last_abort_ = "";
   std::array<int, 5> last_rejections_{};
+  std::array<int, 6> replan_rejections_{};
   Message last_replan_failure_;
 };
 

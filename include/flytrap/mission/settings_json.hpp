@@ -160,12 +160,10 @@ void visit_mission_settings(IO& io, MissionSettings& m) {
     io.field("pass_time", i.pass_time);
     io.field("rise_through", i.rise_through);
     io.field("max_no_plan", i.max_no_plan);
-    io.field("correction_tau", i.correction_tau);
     io.field("correction_max", i.correction_max);
     io.field("correction_fresh", i.correction_fresh);
     io.field("stiffness", i.stiffness);
     io.field("lead_time", i.lead_time);
-    io.field("chase_attempts", i.chase_attempts);
     visit_learner(io, i.learner);
     io.object("planner", [&] {
       auto& p = i.planner;
