@@ -174,7 +174,6 @@ class InterceptPlanner {
       out.message.assign("no straight section reachable; least curvature %.3f 1/m", best_kappa);
       return Result::success();
     }
-    copy_reasons(out);
     return fail(out, Result::error(Status::Infeasible,
                                    "no reachable intercept in [%.1f, %.1f] s (%d candidates: %d arena, %d solve, "
                                    "%d limits, %d clearance, %d not from below)",
@@ -203,10 +202,6 @@ class InterceptPlanner {
 
   static void reserve(InterceptPlan& p) { p.trajectory.reserve(kMaxSegments); }
 
-  /// The last plan()/plan_at() call's rejected candidates: arena, solve, limits, clearance, not
-  /// from below (as InterceptPlan's rejected_*).
-  [[nodiscard]] const std::array<int, 5>& last_reasons() const { return reasons_; }
-
  private:
   static chomp::PaperPlannerSettings chomp_settings(const InterceptSettings& s) {
     chomp::PaperPlannerSettings c;
@@ -214,7 +209,9 @@ class InterceptPlanner {
     return c;
   }
 
-  static Result fail(InterceptPlan& out, const Result& r) {
+  // every failed call reports its rejected candidates (none when it failed before trying one)
+  Result fail(InterceptPlan& out, const Result& r) const {
+    copy_reasons(out);
     out.status = r.status;
     out.message = r.message;
     return r;
@@ -454,10 +451,9 @@ class InterceptGuidance {
       }
       ++replans_failed_;
       last_replan_failure_ = scratch_.message;
-      const auto& why = planner_.last_reasons();
-      const bool rejected = std::any_of(why.begin(), why.end(), [](int n) { return n > 0; });
+      const std::array<int, 5> why = rejections(scratch_);
       for (std::size_t i = 0; i < why.size(); ++i) replan_rejections_[i] += why[i];
-      if (!rejected) ++replan_rejections_[5];  // too close to the intercept time, or bad input
+      if (why == std::array<int, 5>{}) ++replan_rejections_[5];  // too close to the intercept time, or bad input
       if (guidance_.keep_plan_on_replan_failure) return true;
     }
     if (planner_.plan(learner, now, p, v, a, scratch_)) {
@@ -467,8 +463,7 @@ class InterceptGuidance {
       return true;
     }
     ++plan_failures_;
-    last_rejections_ = {scratch_.rejected_arena, scratch_.rejected_solve, scratch_.rejected_limits,
-                        scratch_.rejected_clearance, scratch_.rejected_below};
+    last_rejections_ = rejections(scratch_);
     if (phase_ == Phase::Tracking) abort(now, "no feasible intercept");
     return false;
   }
@@ -510,6 +505,10 @@ class InterceptGuidance {
   Phase phase_ = Phase::Idle;
   PeriodicSchedule replan_;  // every replan_period while tracking
   double retry_at_ = -INFINITY;
+  static std::array<int, 5> rejections(const InterceptPlan& p) {
+    return {p.rejected_arena, p.rejected_solve, p.rejected_limits, p.rejected_clearance, p.rejected_below};
+  }
+
   int plans_ = 0, aborts_ = 0, replans_failed_ = 0, plan_failures_ = 0;
   const char* last_abort_ = "";
   std::array<int, 5> last_rejections_{};
